@@ -1,0 +1,207 @@
+//! The intrinsic (geodesic) distance δ(p, q_t) from the target to every free node (Eq. 5).
+//!
+//! One pass of Dijkstra's algorithm from the target nodes over a 16-neighbourhood in
+//! 2-D (in general: every displacement in `{-2..2}^D` whose components are coprime),
+//! with each move weighted by its Euclidean length. A move may not cut a corner: every
+//! node its segment passes within half a cell of (Chebyshev) must be free. Because the
+//! shortest move has length 1, a bucket queue with unit-wide buckets is exact and runs
+//! in linear time (no heap).
+//!
+//! Accuracy: the 16 directions are at most 26.6° apart, so a path between two of them
+//! is at most `1/cos(13.3°) − 1 ≈ 2.8 %` longer than the straight line; in an empty
+//! square the measured maximum relative error is 2.7 % and the mean about 1 % (see the
+//! tests and the `bench` command). An 8-neighbourhood would allow 8.2 %.
+
+use crate::grid::Grid;
+use crate::layout::box_offsets;
+
+/// Distance assigned to nodes that cannot be reached from the target.
+pub const UNREACHABLE: f64 = f64::INFINITY;
+
+/// One move of the neighbourhood, as linear offsets in a padded layout.
+#[derive(Debug, Clone)]
+struct Move {
+    offset: isize,
+    length: f64,
+    via: Vec<isize>,
+}
+
+fn gcd(a: isize, b: isize) -> isize {
+    if b == 0 { a.abs() } else { gcd(b, a % b) }
+}
+
+/// The moves of the neighbourhood for grid `grid`.
+fn moves<const D: usize>(grid: &Grid<D>) -> Vec<Move> {
+    let layout = grid.layout();
+    box_offsets::<D>(2)
+        .into_iter()
+        .filter(|o| o.iter().any(|&c| c != 0) && o.iter().fold(0, |g, &c| gcd(g, c)) == 1)
+        .map(|o| {
+            let length = o.iter().map(|&c| (c * c) as f64).sum::<f64>().sqrt();
+            // Nodes strictly between start and end whose cell the segment touches.
+            let via = box_offsets::<D>(2)
+                .into_iter()
+                .filter(|q| {
+                    q != &o
+                        && q.iter().any(|&c| c != 0)
+                        && (0..D).all(|k| q[k] * o[k] >= 0 && q[k].abs() <= o[k].abs())
+                        && (0..=1000).any(|s| {
+                            let t = s as f64 / 1000.0;
+                            (0..D).all(|k| (t * o[k] as f64 - q[k] as f64).abs() <= 0.5 + 1e-9)
+                        })
+                })
+                .map(|q| layout.offset(q))
+                .collect();
+            Move {
+                offset: layout.offset(o),
+                length,
+                via,
+            }
+        })
+        .collect()
+}
+
+/// Geodesic distance from the `sources` (padded indices, distance 0) to every node,
+/// in the grid's padded layout; [`UNREACHABLE`] on obstacles, in the padding and on
+/// free nodes not connected to the sources.
+///
+/// # Performance
+/// Linear in the number of free nodes: about 16 relaxations per node in 2-D.
+///
+/// # Example
+/// ```
+/// use swarmsteer_core::{Grid2, distance::geodesic_distance};
+/// let g = Grid2::new([10, 1], &[true; 10]).unwrap();
+/// let d = geodesic_distance(&g, &[g.layout().index([0, 0])]);
+/// assert_eq!(d[g.layout().index([7, 0])], 7.0);
+/// ```
+pub fn geodesic_distance<const D: usize>(grid: &Grid<D>, sources: &[usize]) -> Vec<f64> {
+    let free = grid.free_padded();
+    let moves = moves(grid);
+    let max_len = moves.iter().map(|m| m.length).fold(1.0, f64::max);
+    let n_buckets = max_len.ceil() as usize + 1;
+    let mut dist = vec![UNREACHABLE; free.len()];
+    let mut settled = vec![false; free.len()];
+    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); n_buckets];
+    let mut queued = 0usize;
+    for &s in sources {
+        if free[s] && dist[s] != 0.0 {
+            dist[s] = 0.0;
+            buckets[0].push(s as u32);
+            queued += 1;
+        }
+    }
+    let mut k = 0usize;
+    while queued > 0 {
+        let slot = k % n_buckets;
+        let bucket = std::mem::take(&mut buckets[slot]);
+        queued -= bucket.len();
+        for &u in &bucket {
+            let u = u as usize;
+            if settled[u] {
+                continue;
+            }
+            settled[u] = true;
+            let du = dist[u];
+            for m in &moves {
+                let v = (u as isize + m.offset) as usize;
+                if !free[v] || settled[v] {
+                    continue;
+                }
+                let nd = du + m.length;
+                if nd < dist[v] && m.via.iter().all(|&o| free[(u as isize + o) as usize]) {
+                    dist[v] = nd;
+                    buckets[nd as usize % n_buckets].push(v as u32);
+                    queued += 1;
+                }
+            }
+        }
+        // Reuse the allocation.
+        let mut bucket = bucket;
+        bucket.clear();
+        if buckets[slot].is_empty() {
+            buckets[slot] = bucket;
+        }
+        k += 1;
+    }
+    dist
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::Grid2;
+
+    #[test]
+    fn sixteen_moves_with_no_corner_cutting() {
+        let g = Grid2::new([5, 5], &[true; 25]).unwrap();
+        let m = moves(&g);
+        assert_eq!(m.len(), 16);
+        let row = g.layout().row_len() as isize;
+        let knight = m.iter().find(|m| m.offset == 2 + row).unwrap();
+        let mut via = knight.via.clone();
+        via.sort();
+        assert_eq!(via, vec![1, 1 + row], "(2,1) passes (1,0) and (1,1)");
+        let diag = m.iter().find(|m| m.offset == 1 + row).unwrap();
+        assert_eq!(diag.via.len(), 2);
+        assert!(
+            m.iter()
+                .filter(|m| m.length == 1.0)
+                .all(|m| m.via.is_empty())
+        );
+    }
+
+    #[test]
+    fn open_square_is_close_to_euclidean() {
+        let n = 101;
+        let g = Grid2::new([n, n], &vec![true; n * n]).unwrap();
+        let l = g.layout();
+        let d = geodesic_distance(&g, &[l.index([50, 50])]);
+        let mut max_rel: f64 = 0.0;
+        for y in 0..n {
+            for x in 0..n {
+                let e = ((x as f64 - 50.0).powi(2) + (y as f64 - 50.0).powi(2)).sqrt();
+                let v = d[l.index([x, y])];
+                assert!(v >= e - 1e-9, "geodesic {v} < euclidean {e} at ({x},{y})");
+                if e > 0.0 {
+                    max_rel = max_rel.max(v / e - 1.0);
+                }
+            }
+        }
+        assert!(max_rel < 0.028, "max relative error {max_rel}");
+        assert!(
+            max_rel > 0.02,
+            "a 16-neighbourhood cannot be this exact: {max_rel}"
+        );
+    }
+
+    #[test]
+    fn walls_are_not_crossed_even_diagonally() {
+        // A diagonal wall of single pixels: no 4-connected path across it.
+        let n = 6;
+        let mut free = vec![true; n * n];
+        for i in 0..n {
+            free[i * n + (n - 1 - i)] = false;
+        }
+        let g = Grid2::new([n, n], &free).unwrap();
+        let d = geodesic_distance(&g, &[g.layout().index([0, 0])]);
+        assert!(d[g.layout().index([5, 5])].is_infinite());
+        assert!(d[g.layout().index([4, 0])].is_finite());
+    }
+
+    #[test]
+    fn detour_around_a_wall() {
+        // Wall at x = 5 for y = 0..8 of a 11×10 map: from (0,0) to (10,0) the path goes
+        // around (5, 8..9), so it is at least 2·hypot(5, 8) long.
+        let (w, h) = (11, 10);
+        let mut free = vec![true; w * h];
+        for y in 0..8 {
+            free[y * w + 5] = false;
+        }
+        let g = Grid2::new([w, h], &free).unwrap();
+        let d = geodesic_distance(&g, &[g.layout().index([0, 0])]);
+        let v = d[g.layout().index([10, 0])];
+        let lower = 2.0 * (25.0f64 + 64.0).sqrt();
+        assert!(v >= lower && v <= lower * 1.06, "{v} vs {lower}");
+    }
+}

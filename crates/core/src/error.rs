@@ -1,0 +1,96 @@
+//! The core library's error type.
+
+use thiserror::Error;
+
+/// Everything that can go wrong in the core library. Each message names the value,
+/// the node or the parameter at fault.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum CoreError {
+    /// The map has no nodes at all.
+    #[error("the map is empty ({width}×{height} nodes)")]
+    EmptyMap {
+        /// Extent along x.
+        width: usize,
+        /// Extent along y (1 for a 1-D map).
+        height: usize,
+    },
+    /// The mask's length does not match the shape.
+    #[error("the map mask has {got} cells but its shape {shape:?} needs {expected}")]
+    MaskSize {
+        /// Shape given.
+        shape: Vec<usize>,
+        /// Cells given.
+        got: usize,
+        /// Cells expected.
+        expected: usize,
+    },
+    /// Every node is an obstacle.
+    #[error("the map has no free space: every one of its {nodes} nodes is an obstacle")]
+    NoFreeSpace {
+        /// Number of nodes.
+        nodes: usize,
+    },
+    /// The target lies outside the map.
+    #[error(
+        "the target {position:?} lies outside the map (shape {shape:?}; valid coordinates are 0 ≤ x ≤ width−1, 0 ≤ y ≤ height−1)"
+    )]
+    TargetOutside {
+        /// Target position.
+        position: Vec<f64>,
+        /// Map shape.
+        shape: Vec<usize>,
+    },
+    /// The target's node is an obstacle.
+    #[error("the target {position:?} is inside an obstacle (node {node:?} is not free space)")]
+    TargetInObstacle {
+        /// Target position.
+        position: Vec<f64>,
+        /// The obstacle node nearest the target.
+        node: Vec<usize>,
+    },
+    /// A numeric parameter is NaN, infinite or out of its range.
+    #[error("invalid parameter `{name}` = {value}: {reason}")]
+    InvalidParameter {
+        /// Parameter name as written in configs and on the command line.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// What is allowed.
+        reason: &'static str,
+    },
+    /// A linear solver failed.
+    #[error("the {solver} solver failed: {reason}")]
+    SolverFailed {
+        /// Which solver.
+        solver: &'static str,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// Check that `value` is finite and ≥ 0.
+pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64, CoreError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(CoreError::InvalidParameter {
+            name,
+            value,
+            reason: "must be a finite number ≥ 0",
+        })
+    }
+}
+
+/// Check that `value` is finite and > 0.
+pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64, CoreError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(CoreError::InvalidParameter {
+            name,
+            value,
+            reason: "must be a finite number > 0",
+        })
+    }
+}

@@ -1,0 +1,379 @@
+//! The governing field (Section III): φ from the boundary values and the PDE, and its
+//! normalised gradient.
+//!
+//! [`FieldSolver::new`] prepares a map once (boundary rings, multigrid hierarchy);
+//! [`FieldSolver::solve`] then computes the field for one target: the intrinsic
+//! distance, φ and the directions. Solving again for a moved target reuses the
+//! preparation.
+
+mod gradient;
+mod params;
+mod sample;
+mod streamline;
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::Serialize;
+
+pub use params::{Boundary, FieldParams, Pde, SolverKind};
+pub use sample::Sampling;
+pub use streamline::{StreamlineEnd, reach_fraction, trace};
+
+use crate::distance::geodesic_distance;
+use crate::error::CoreError;
+use crate::grid::Grid;
+use crate::solver::direct::DirectSolver;
+use crate::solver::level::{Level, dot};
+use crate::solver::multigrid::{Hierarchy, Smoothing};
+use crate::solver::stencil::Stencil;
+use crate::target::Target;
+
+/// A map prepared for solving fields with one set of [`FieldParams`].
+pub struct FieldSolver<const D: usize> {
+    grid: Arc<Grid<D>>,
+    params: FieldParams,
+    stencil: Stencil<D>,
+    min_depth: u8,
+    hierarchy: Option<Hierarchy<D>>,
+    prepare_s: f64,
+}
+
+impl<const D: usize> std::fmt::Debug for FieldSolver<D> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FieldSolver")
+            .field("shape", &self.grid.shape())
+            .field("params", &self.params)
+            .field("levels", &self.levels())
+            .finish()
+    }
+}
+
+/// Wall-clock seconds of each stage of a solve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct Timings {
+    /// Map preparation (rings, hierarchy), shared by every solve on the map.
+    pub prepare_s: f64,
+    /// Intrinsic distance.
+    pub distance_s: f64,
+    /// Assembling and solving for φ.
+    pub solve_s: f64,
+    /// Directions from φ.
+    pub gradient_s: f64,
+}
+
+/// Facts about one solve.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FieldStats {
+    /// All nodes of the map.
+    pub nodes: usize,
+    /// Free nodes.
+    pub free_nodes: usize,
+    /// Nodes whose φ was solved for.
+    pub unknowns: usize,
+    /// Nodes with a prescribed φ (boundary rings and target).
+    pub fixed_nodes: usize,
+    /// Target nodes (φ = 0).
+    pub target_nodes: usize,
+    /// Free nodes not connected to the target (φ, δ and direction undefined).
+    pub unreachable_nodes: usize,
+    /// Relative residual ‖b − A x‖₂ / ‖b‖₂ of the solution.
+    pub residual: f64,
+    /// Iterations of the iterative solver (0 for a direct solve).
+    pub iterations: usize,
+    /// Solver used: "multigrid" or "direct".
+    pub solver: &'static str,
+    /// Grid levels of the multigrid hierarchy (1 for a direct solve).
+    pub levels: usize,
+    /// Stage timings.
+    pub timings: Timings,
+}
+
+impl<const D: usize> FieldSolver<D> {
+    /// Prepare `grid` for fields with `params`.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidParameter`] for bad parameters, [`CoreError::SolverFailed`]
+    /// if the coarsest multigrid level cannot be factorised.
+    ///
+    /// # Performance
+    /// Linear in nodes: about 0.1 s for a 1024² map with the harmonic operator.
+    pub fn new(grid: impl Into<Arc<Grid<D>>>, params: FieldParams) -> Result<Self, CoreError> {
+        params.validate()?;
+        let t0 = Instant::now();
+        let grid = grid.into();
+        let (stencil, min_depth, smoothing) = match params.pde {
+            Pde::Harmonic => (
+                Stencil::laplacian(),
+                2,
+                Smoothing {
+                    degree: 2,
+                    ratio: 4.0,
+                },
+            ),
+            Pde::Biharmonic => (
+                Stencil::biharmonic(),
+                3,
+                Smoothing {
+                    degree: 3,
+                    ratio: 8.0,
+                },
+            ),
+        };
+        let hierarchy = match params.solver {
+            SolverKind::Direct => None,
+            SolverKind::Multigrid => {
+                let mask: Vec<bool> = grid
+                    .depth_padded()
+                    .iter()
+                    .map(|&d| d >= min_depth)
+                    .collect();
+                let fine = Level::constant(grid.layout().clone(), mask, &stencil);
+                Hierarchy::build(&fine, smoothing)?
+            }
+        };
+        Ok(Self {
+            grid,
+            params,
+            stencil,
+            min_depth,
+            hierarchy,
+            prepare_s: t0.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The map.
+    pub fn grid(&self) -> &Arc<Grid<D>> {
+        &self.grid
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &FieldParams {
+        &self.params
+    }
+
+    /// Levels of the multigrid hierarchy (1 when solving directly).
+    pub fn levels(&self) -> usize {
+        self.hierarchy.as_ref().map_or(1, |h| h.levels())
+    }
+
+    /// Unknowns on the coarsest multigrid level (0 when solving directly).
+    pub fn coarsest_unknowns(&self) -> usize {
+        self.hierarchy.as_ref().map_or(0, |h| h.coarsest_unknowns())
+    }
+
+    /// Compute the governing field for `target`.
+    ///
+    /// # Errors
+    /// Target errors ([`CoreError::TargetOutside`], [`CoreError::TargetInObstacle`],
+    /// a bad radius) and [`CoreError::SolverFailed`].
+    pub fn solve(&self, target: &Target<D>) -> Result<Field<D>, CoreError> {
+        let grid = &*self.grid;
+        let layout = grid.layout();
+        let t0 = Instant::now();
+        let target_nodes = target.nodes(grid)?;
+        let dist = geodesic_distance(grid, &target_nodes);
+        let t1 = Instant::now();
+
+        let mut is_target = vec![false; layout.len];
+        for &i in &target_nodes {
+            is_target[i] = true;
+        }
+        let depth = grid.depth_padded();
+        let mask: Vec<bool> = (0..layout.len)
+            .map(|i| depth[i] >= self.min_depth && dist[i].is_finite() && !is_target[i])
+            .collect();
+        let boundary_value = |i: usize| match self.params.boundary {
+            Boundary::Distance => dist[i],
+            Boundary::Constant => 1.0,
+        };
+        // Prescribed values on reachable nodes that are not unknowns.
+        let mut fixed = vec![0.0; layout.len];
+        let mut fixed_nodes = 0;
+        for i in layout.interior() {
+            if dist[i].is_finite() && !mask[i] {
+                fixed[i] = if is_target[i] { 0.0 } else { boundary_value(i) };
+                fixed_nodes += 1;
+            }
+        }
+        let fine = Level::constant(layout.clone(), mask, &self.stencil);
+        let mut b = vec![0.0; layout.len];
+        fine.apply(&fixed, None, &mut b);
+        b.iter_mut().for_each(|v| *v = -*v);
+        let mut x: Vec<f64> = (0..layout.len)
+            .map(|i| if fine.mask[i] { boundary_value(i) } else { 0.0 })
+            .collect();
+        let (iterations, solver, levels) = match &self.hierarchy {
+            Some(h) => {
+                let c = h.pcg(
+                    &fine,
+                    &b,
+                    &mut x,
+                    self.params.tolerance,
+                    self.params.max_iterations,
+                );
+                if !(c.residual <= self.params.tolerance.max(1e-6)) {
+                    return Err(CoreError::SolverFailed {
+                        solver: "multigrid",
+                        reason: format!(
+                            "no convergence after {} iterations (relative residual {:.3e}); try --solver direct",
+                            c.iterations, c.residual
+                        ),
+                    });
+                }
+                (c.iterations, "multigrid", h.levels())
+            }
+            None => {
+                DirectSolver::new(&fine)?.solve(&b, &mut x);
+                (0, "direct", 1)
+            }
+        };
+        let mut r = vec![0.0; layout.len];
+        fine.apply(&x, Some(&b), &mut r);
+        let bnorm = dot(&b, &b).sqrt();
+        let residual = if bnorm > 0.0 {
+            dot(&r, &r).sqrt() / bnorm
+        } else {
+            0.0
+        };
+        let phi: Vec<f64> = (0..layout.len)
+            .map(|i| {
+                if fine.mask[i] {
+                    x[i]
+                } else if dist[i].is_finite() {
+                    fixed[i]
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect();
+        let t2 = Instant::now();
+        let guard = self.params.geodesic_guard_deg.map(f64::to_radians);
+        let direction = gradient::directions(layout, &phi, &dist, &is_target, guard);
+        let t3 = Instant::now();
+        let unreachable_nodes =
+            grid.free_nodes() - layout.interior().filter(|&i| dist[i].is_finite()).count();
+        let stats = FieldStats {
+            nodes: grid.nodes(),
+            free_nodes: grid.free_nodes(),
+            unknowns: fine.unknowns,
+            fixed_nodes,
+            target_nodes: target_nodes.len(),
+            unreachable_nodes,
+            residual,
+            iterations,
+            solver,
+            levels,
+            timings: Timings {
+                prepare_s: self.prepare_s,
+                distance_s: (t1 - t0).as_secs_f64(),
+                solve_s: (t2 - t1).as_secs_f64(),
+                gradient_s: (t3 - t2).as_secs_f64(),
+            },
+        };
+        Ok(Field {
+            grid: self.grid.clone(),
+            target: *target,
+            is_target,
+            phi,
+            distance: dist,
+            direction,
+            stats,
+        })
+    }
+}
+
+/// The governing field of one map and target.
+#[derive(Debug, Clone)]
+pub struct Field<const D: usize> {
+    grid: Arc<Grid<D>>,
+    target: Target<D>,
+    is_target: Vec<bool>,
+    phi: Vec<f64>,
+    distance: Vec<f64>,
+    direction: Vec<[f64; D]>,
+    stats: FieldStats,
+}
+
+impl<const D: usize> Field<D> {
+    /// The map.
+    pub fn grid(&self) -> &Arc<Grid<D>> {
+        &self.grid
+    }
+
+    /// The target.
+    pub fn target(&self) -> &Target<D> {
+        &self.target
+    }
+
+    /// Facts about the solve.
+    pub fn stats(&self) -> &FieldStats {
+        &self.stats
+    }
+
+    fn node(&self, c: [isize; D]) -> Option<usize> {
+        self.grid
+            .layout()
+            .contains(c)
+            .then(|| self.grid.layout().index_signed(c))
+    }
+
+    /// φ at node `c` (NaN on obstacles and unreachable nodes, `None` outside the map).
+    pub fn phi_at(&self, c: [isize; D]) -> Option<f64> {
+        self.node(c).map(|i| self.phi[i])
+    }
+
+    /// δ at node `c` (+∞ on obstacles and unreachable nodes, `None` outside the map).
+    pub fn distance_at(&self, c: [isize; D]) -> Option<f64> {
+        self.node(c).map(|i| self.distance[i])
+    }
+
+    /// Direction at node `c` (unit vector; zero on target nodes; NaN on obstacles
+    /// and unreachable nodes; `None` outside the map).
+    pub fn direction_at(&self, c: [isize; D]) -> Option<[f64; D]> {
+        self.node(c).map(|i| self.direction[i])
+    }
+
+    /// Whether node `c` belongs to the target.
+    pub fn is_target_node(&self, c: [isize; D]) -> bool {
+        self.node(c).is_some_and(|i| self.is_target[i])
+    }
+
+    /// Whether node `c` is free and connected to the target.
+    pub fn is_reachable(&self, c: [isize; D]) -> bool {
+        self.node(c).is_some_and(|i| self.distance[i].is_finite())
+    }
+
+    /// Whether the point `p` has arrived: its nearest node is a target node, or it
+    /// lies within the target radius of the target position.
+    pub fn has_arrived(&self, p: [f64; D]) -> bool {
+        let d2: f64 = (0..D)
+            .map(|k| (p[k] - self.target.position[k]).powi(2))
+            .sum();
+        d2 <= self.target.radius * self.target.radius
+            || self
+                .grid
+                .nearest_node(p)
+                .is_some_and(|c| self.is_target_node(c))
+    }
+
+    /// φ as a row-major array of the map (NaN on obstacles and unreachable nodes).
+    pub fn phi_array(&self) -> Vec<f64> {
+        self.grid.layout().unpad_array(&self.phi)
+    }
+
+    /// δ as a row-major array (NaN on obstacles and unreachable nodes).
+    pub fn distance_array(&self) -> Vec<f64> {
+        self.grid
+            .layout()
+            .unpad_array(&self.distance)
+            .into_iter()
+            .map(|d| if d.is_finite() { d } else { f64::NAN })
+            .collect()
+    }
+
+    /// Directions as a row-major array of `D`-vectors.
+    pub fn direction_array(&self) -> Vec<[f64; D]> {
+        self.grid.layout().unpad_array(&self.direction)
+    }
+}

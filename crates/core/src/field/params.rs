@@ -1,0 +1,107 @@
+//! Parameters of the governing field.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{CoreError, positive};
+
+/// Which partial differential equation φ satisfies in the interior of Ω.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Pde {
+    /// Δφ = 0 (Eq. 1), discretised with the 5-point stencil (`L x = 0`). Boundary
+    /// values on ∂Ω only.
+    Harmonic,
+    /// Δ²φ = 0 (Eq. 2/3), discretised as `L² x = 0` (13-point stencil). Its two
+    /// boundary conditions are imposed as values on the two outermost rings of Ω:
+    /// ∂Ω and the ring of free nodes next to it both take the boundary value, which
+    /// fixes φ and (to first order) its normal derivative, like a clamped plate. The
+    /// paper's default.
+    #[default]
+    Biharmonic,
+}
+
+/// The Dirichlet values on the boundary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Boundary {
+    /// φ = δ(p, q_t), the intrinsic distance to the target (Eq. 5, Fig. 4b).
+    #[default]
+    Distance,
+    /// φ = 1 on ∂Ω (Eq. 4, Fig. 4a): pushes robots to the medial axis.
+    Constant,
+}
+
+/// Which linear solver computes φ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum SolverKind {
+    /// Multigrid-preconditioned conjugate gradients (linear in nodes).
+    #[default]
+    Multigrid,
+    /// Sparse Cholesky (faer): exact to rounding, slow and memory-hungry on big maps.
+    Direct,
+}
+
+/// Everything that defines the governing field of a map, besides the target.
+/// `Default` is the paper's field: biharmonic, distance boundary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FieldParams {
+    /// Interior equation.
+    pub pde: Pde,
+    /// Boundary values.
+    pub boundary: Boundary,
+    /// Linear solver.
+    pub solver: SolverKind,
+    /// Relative residual ‖b − A x‖ / ‖b‖ at which the iterative solver stops.
+    pub tolerance: f64,
+    /// Iteration limit of the iterative solver.
+    pub max_iterations: usize,
+    /// Remedy for the harmonic field's dead ends (not in the paper; `None` keeps the
+    /// paper's field): the largest angle, in degrees, allowed between the governing
+    /// direction and the geodesic descent direction −∇δ. A direction beyond it is
+    /// rotated towards −∇δ until the angle is exactly this value, so that δ decreases
+    /// along every streamline and none can stop at a wall. 0 gives the pure geodesic
+    /// direction; 90 only removes directions that climb δ.
+    pub geodesic_guard_deg: Option<f64>,
+}
+
+impl Default for FieldParams {
+    fn default() -> Self {
+        Self {
+            pde: Pde::default(),
+            boundary: Boundary::default(),
+            solver: SolverKind::default(),
+            tolerance: 1e-10,
+            max_iterations: 400,
+            geodesic_guard_deg: None,
+        }
+    }
+}
+
+impl FieldParams {
+    /// Check every numeric parameter.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidParameter`] naming the first bad parameter.
+    pub fn validate(&self) -> Result<(), CoreError> {
+        positive("tolerance", self.tolerance)?;
+        if self.max_iterations == 0 {
+            return Err(CoreError::InvalidParameter {
+                name: "max_iterations",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        if let Some(g) = self.geodesic_guard_deg {
+            if !(g.is_finite() && (0.0..=90.0).contains(&g)) {
+                return Err(CoreError::InvalidParameter {
+                    name: "geodesic_guard_deg",
+                    value: g,
+                    reason: "must be an angle in degrees between 0 and 90",
+                });
+            }
+        }
+        Ok(())
+    }
+}

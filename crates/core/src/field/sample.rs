@@ -1,0 +1,211 @@
+//! Sampling the governing field between nodes (Eq. 6).
+//!
+//! No method blends values across a wall: bilinear and cell sampling use only the
+//! corners of the point's cell that are connected to its nearest corner through free
+//! corners of the same cell; inverse-distance weighting uses only nodes in line of
+//! sight of the point.
+
+use serde::{Deserialize, Serialize};
+
+use super::Field;
+use super::gradient::normalise;
+use crate::layout::box_offsets;
+
+/// How to evaluate the field at a point between nodes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case", tag = "method")]
+pub enum Sampling {
+    /// Multilinear interpolation of the corner directions of the point's cell
+    /// (the default: 2^D lookups).
+    #[default]
+    Bilinear,
+    /// The paper's Eq. 6: inverse-distance weights over the `k` nearest free nodes
+    /// (k = 24 in the paper), found by index arithmetic in the 5^D block around the
+    /// point.
+    Idw {
+        /// Number of nodes.
+        k: usize,
+    },
+    /// The paper's per-cell value: the average of the cell's corner directions,
+    /// constant over the cell.
+    Cell,
+}
+
+impl<const D: usize> Field<D> {
+    /// The governing direction at point `p`: a unit vector, the zero vector on target
+    /// nodes, `None` where `p` is not in the free space connected to the target (its
+    /// nearest node is an obstacle, unreachable, or outside the map).
+    ///
+    /// At a node, every method returns exactly that node's direction.
+    ///
+    /// # Example
+    /// ```
+    /// use swarmsteer_core::{FieldParams, FieldSolver, Grid2, Sampling, Target};
+    /// let g = Grid2::new([20, 9], &[true; 180]).unwrap();
+    /// let field = FieldSolver::new(g, FieldParams::default()).unwrap()
+    ///     .solve(&Target::point([2.0, 4.0])).unwrap();
+    /// let f = field.sample([15.3, 4.0], Sampling::Bilinear).unwrap();
+    /// assert!(f[0] < -0.9, "points back towards the target: {f:?}");
+    /// ```
+    pub fn sample(&self, p: [f64; D], sampling: Sampling) -> Option<[f64; D]> {
+        let near = self.grid.nearest_node(p)?;
+        let ni = self.grid.layout().index_signed(near);
+        if !self.distance[ni].is_finite() {
+            return None;
+        }
+        let at_node = (0..D).all(|k| p[k] == near[k] as f64);
+        if at_node || self.is_target[ni] {
+            return Some(self.direction[ni]);
+        }
+        let v = match sampling {
+            Sampling::Bilinear => self.cell_blend(p, true),
+            Sampling::Cell => self.cell_blend(p, false),
+            Sampling::Idw { k } => self.idw(p, near, k.max(1)),
+        };
+        Some(normalise(v).unwrap_or(self.direction[ni]))
+    }
+
+    /// Interpolate an arbitrary per-node quantity (δ here) bilinearly within the
+    /// point's cell, with the same wall rule as [`Field::sample`].
+    pub fn distance_at_point(&self, p: [f64; D]) -> Option<f64> {
+        let near = self.grid.nearest_node(p)?;
+        let ni = self.grid.layout().index_signed(near);
+        if !self.distance[ni].is_finite() {
+            return None;
+        }
+        let (corners, weights) = self.cell_corners(p);
+        let (mut s, mut w) = (0.0, 0.0);
+        for (i, wt) in corners.into_iter().zip(weights) {
+            s += wt * self.distance[i];
+            w += wt;
+        }
+        Some(if w > 0.0 { s / w } else { self.distance[ni] })
+    }
+
+    /// Padded indices of the usable corners of `p`'s cell with multilinear weights.
+    fn cell_corners(&self, p: [f64; D]) -> (Vec<usize>, Vec<f64>) {
+        let layout = self.grid.layout();
+        let mut base = [0isize; D];
+        let mut frac = [0.0; D];
+        for k in 0..D {
+            base[k] = p[k].floor() as isize;
+            frac[k] = p[k] - base[k] as f64;
+        }
+        let n = 1usize << D;
+        let corner = |m: usize| -> [isize; D] {
+            let mut c = base;
+            for (k, ck) in c.iter_mut().enumerate() {
+                *ck += ((m >> k) & 1) as isize;
+            }
+            c
+        };
+        let usable: Vec<bool> = (0..n)
+            .map(|m| {
+                let c = corner(m);
+                layout.contains(c) && self.distance[layout.index_signed(c)].is_finite()
+            })
+            .collect();
+        let start = (0..D).fold(0usize, |m, k| m | (usize::from(frac[k] >= 0.5) << k));
+        // Corners connected to the nearest one through usable corners of the cell.
+        let mut reached = vec![false; n];
+        let mut stack = vec![start];
+        reached[start] = usable[start];
+        while let Some(m) = stack.pop() {
+            if !usable[m] {
+                continue;
+            }
+            for k in 0..D {
+                let o = m ^ (1 << k);
+                if usable[o] && !reached[o] {
+                    reached[o] = true;
+                    stack.push(o);
+                }
+            }
+        }
+        let mut idx = Vec::with_capacity(n);
+        let mut wts = Vec::with_capacity(n);
+        for m in (0..n).filter(|&m| reached[m]) {
+            let w: f64 = (0..D)
+                .map(|k| {
+                    if (m >> k) & 1 == 1 {
+                        frac[k]
+                    } else {
+                        1.0 - frac[k]
+                    }
+                })
+                .product();
+            idx.push(layout.index_signed(corner(m)));
+            wts.push(w);
+        }
+        (idx, wts)
+    }
+
+    fn cell_blend(&self, p: [f64; D], weighted: bool) -> [f64; D] {
+        let (corners, weights) = self.cell_corners(p);
+        let mut v = [0.0; D];
+        for (i, w) in corners.into_iter().zip(weights) {
+            let w = if weighted { w } else { 1.0 };
+            for (vk, dk) in v.iter_mut().zip(self.direction[i]) {
+                *vk += w * dk;
+            }
+        }
+        v
+    }
+
+    fn idw(&self, p: [f64; D], near: [isize; D], k: usize) -> [f64; D] {
+        let layout = self.grid.layout();
+        let mut cand: Vec<(f64, usize)> = box_offsets::<D>(2)
+            .into_iter()
+            .filter_map(|o| {
+                let mut c = near;
+                for j in 0..D {
+                    c[j] += o[j];
+                }
+                if !layout.contains(c) {
+                    return None;
+                }
+                let i = layout.index_signed(c);
+                if !self.distance[i].is_finite() || !self.visible(p, c) {
+                    return None;
+                }
+                let d: f64 = (0..D)
+                    .map(|j| (p[j] - c[j] as f64).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                Some((d, i))
+            })
+            .collect();
+        cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        cand.truncate(k);
+        let mut v = [0.0; D];
+        for (d, i) in cand {
+            let w = 1.0 / d.max(1e-12);
+            for (vk, dk) in v.iter_mut().zip(self.direction[i]) {
+                *vk += w * dk;
+            }
+        }
+        v
+    }
+
+    /// Whether the segment from `p` to node `c` stays in free space (checked every
+    /// quarter cell).
+    fn visible(&self, p: [f64; D], c: [isize; D]) -> bool {
+        let len: f64 = (0..D)
+            .map(|j| (p[j] - c[j] as f64).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let steps = (len * 4.0).ceil() as usize;
+        (0..=steps).all(|s| {
+            let t = if steps == 0 {
+                1.0
+            } else {
+                s as f64 / steps as f64
+            };
+            let mut q = p;
+            for j in 0..D {
+                q[j] += t * (c[j] as f64 - p[j]);
+            }
+            self.grid.point_is_free(q)
+        })
+    }
+}

@@ -1,0 +1,453 @@
+//! Geometric multigrid on the masked grid, used as the preconditioner of conjugate
+//! gradients.
+//!
+//! * Coarsening: vertex-centred, factor 2 per axis; coarse node `I` exists when the
+//!   fine node `2I` is an unknown.
+//! * Transfer: multilinear prolongation `P` (weights 1, ½, ¼, ... by parity),
+//!   restriction `Pᵀ`. Prolongation writes only on the fine unknowns, so Dirichlet
+//!   nodes, walls and unreachable pockets are never touched.
+//! * Coarse operators: Galerkin `Pᵀ A P`, stored per node as a `(2r+1)^D` stencil.
+//!   This keeps the coarse problems faithful to the fine geometry however thin the
+//!   channels, for the harmonic and the biharmonic operator alike.
+//! * Smoother: Chebyshev–Jacobi (parallel, deterministic, symmetric).
+//! * Coarsest level: sparse Cholesky (faer).
+//!
+//! The hierarchy is built once per map from the target-independent unknowns (all
+//! nodes deep enough not to carry boundary values); a solve for a particular target
+//! only masks the finest level, so moving the target costs one distance pass and a
+//! few CG iterations.
+
+use rayon::prelude::*;
+
+use super::direct::DirectSolver;
+use super::level::{Coefs, Level, Scratch, dot, zip1};
+use crate::error::CoreError;
+use crate::layout::{Layout, box_offsets};
+
+/// Stop coarsening below this many unknowns.
+const COARSEST: usize = 1200;
+/// Power iterations for λ_max on coarse levels.
+const POWER_ITERATIONS: usize = 10;
+
+/// Smoother settings for a family of operators.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Smoothing {
+    pub degree: usize,
+    pub ratio: f64,
+}
+
+/// Coarse levels and the coarsest factorisation of one operator on one map.
+pub(crate) struct Hierarchy<const D: usize> {
+    coarse: Vec<Level<D>>,
+    bottom: DirectSolver,
+    smoothing: Smoothing,
+}
+
+/// Outcome of a PCG solve.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Convergence {
+    pub iterations: usize,
+    pub residual: f64,
+}
+
+impl<const D: usize> Hierarchy<D> {
+    /// Build the hierarchy below `fine` (whose mask must be a superset of every
+    /// later solve's unknowns). Returns `None` when `fine` is small enough to be
+    /// factorised directly.
+    pub(crate) fn build(fine: &Level<D>, smoothing: Smoothing) -> Result<Option<Self>, CoreError> {
+        if fine.unknowns <= COARSEST {
+            return Ok(None);
+        }
+        let mut coarse: Vec<Level<D>> = Vec::new();
+        loop {
+            let prev = coarse.last().unwrap_or(fine);
+            let next = galerkin(prev);
+            let done = next.unknowns <= COARSEST
+                || next.layout.shape.iter().all(|&n| n <= 3)
+                || next.unknowns * 2 > prev.unknowns;
+            coarse.push(next);
+            if done {
+                break;
+            }
+        }
+        let last = coarse.len() - 1;
+        for level in &mut coarse[..last] {
+            level.estimate_lmax(POWER_ITERATIONS);
+        }
+        let bottom = DirectSolver::new(&coarse[last])?;
+        Ok(Some(Self {
+            coarse,
+            bottom,
+            smoothing,
+        }))
+    }
+
+    /// Number of levels including the finest.
+    pub(crate) fn levels(&self) -> usize {
+        self.coarse.len() + 1
+    }
+
+    /// Unknowns of the coarsest level.
+    pub(crate) fn coarsest_unknowns(&self) -> usize {
+        self.bottom.len()
+    }
+
+    /// Solve `A x = b` on `fine` by multigrid-preconditioned CG, from the initial
+    /// guess in `x`, until `‖b − A x‖ ≤ tol ‖b‖`.
+    pub(crate) fn pcg(
+        &self,
+        fine: &Level<D>,
+        b: &[f64],
+        x: &mut [f64],
+        tol: f64,
+        max_iterations: usize,
+    ) -> Convergence {
+        let n = b.len();
+        let mut work = Work::new(fine, &self.coarse);
+        let bnorm = dot(b, b).sqrt();
+        let mut r = vec![0.0; n];
+        fine.apply(x, Some(b), &mut r);
+        if bnorm == 0.0 {
+            return Convergence {
+                iterations: 0,
+                residual: 0.0,
+            };
+        }
+        let mut z = vec![0.0; n];
+        self.vcycle(fine, &r, &mut z, &mut work);
+        let mut p = z.clone();
+        let mut ap = vec![0.0; n];
+        let mut rz = dot(&r, &z);
+        let mut iterations = 0;
+        let mut rnorm = dot(&r, &r).sqrt();
+        while rnorm > tol * bnorm && iterations < max_iterations {
+            fine.apply(&p, None, &mut ap);
+            let pap = dot(&p, &ap);
+            if pap <= 0.0 || !pap.is_finite() {
+                break;
+            }
+            let alpha = rz / pap;
+            zip1(x, &p, |x, p| *x += alpha * p);
+            zip1(&mut r, &ap, |r, ap| *r -= alpha * ap);
+            rnorm = dot(&r, &r).sqrt();
+            iterations += 1;
+            if rnorm <= tol * bnorm {
+                break;
+            }
+            self.vcycle(fine, &r, &mut z, &mut work);
+            let rz_new = dot(&r, &z);
+            let beta = rz_new / rz;
+            rz = rz_new;
+            zip1(&mut p, &z, |p, z| *p = z + beta * *p);
+        }
+        // Report the true residual, not the recurrence's.
+        fine.apply(x, Some(b), &mut r);
+        Convergence {
+            iterations,
+            residual: dot(&r, &r).sqrt() / bnorm,
+        }
+    }
+
+    /// One V-cycle: `z ≈ A⁻¹ r` on the finest level.
+    fn vcycle(&self, fine: &Level<D>, r: &[f64], z: &mut [f64], work: &mut Work) {
+        let Smoothing { degree, ratio } = self.smoothing;
+        z.fill(0.0);
+        fine.smooth(r, z, true, &mut work.fine, degree, ratio);
+        fine.apply(z, Some(r), &mut work.fine.r);
+        let residual = std::mem::take(&mut work.fine.r);
+        self.descend(0, fine, &residual, work);
+        work.fine.r = residual;
+        prolong_add(fine, &self.coarse[0], &work.levels[0].x, z);
+        fine.smooth(r, z, false, &mut work.fine, degree, ratio);
+    }
+
+    /// Solve the coarse problem on level `l` (0 = first coarse level) for the
+    /// residual `rf` of the level above it, leaving the result in `work.levels[l].x`.
+    fn descend(&self, l: usize, above: &Level<D>, rf: &[f64], work: &mut Work) {
+        let Smoothing { degree, ratio } = self.smoothing;
+        let level = &self.coarse[l];
+        {
+            let w = &mut work.levels[l];
+            restrict(above, level, rf, &mut w.b);
+            w.x.fill(0.0);
+        }
+        if l + 1 == self.coarse.len() {
+            let w = &mut work.levels[l];
+            self.bottom.solve(&w.b, &mut w.x);
+            return;
+        }
+        {
+            let w = &mut work.levels[l];
+            level.smooth(&w.b, &mut w.x, true, &mut w.s, degree, ratio);
+            level.apply(&w.x, Some(&w.b), &mut w.s.r);
+        }
+        let residual = std::mem::take(&mut work.levels[l].s.r);
+        self.descend(l + 1, level, &residual, work);
+        work.levels[l].s.r = residual;
+        let (head, tail) = work.levels.split_at_mut(l + 1);
+        let w = &mut head[l];
+        prolong_add(level, &self.coarse[l + 1], &tail[0].x, &mut w.x);
+        level.smooth(&w.b, &mut w.x, false, &mut w.s, degree, ratio);
+    }
+}
+
+/// Work vectors of a solve.
+struct Work {
+    fine: Scratch,
+    levels: Vec<CoarseWork>,
+}
+
+struct CoarseWork {
+    b: Vec<f64>,
+    x: Vec<f64>,
+    s: Scratch,
+}
+
+impl Work {
+    fn new<const D: usize>(fine: &Level<D>, coarse: &[Level<D>]) -> Self {
+        Self {
+            fine: Scratch::new(fine.layout.len),
+            levels: coarse
+                .iter()
+                .map(|l| CoarseWork {
+                    b: vec![0.0; l.layout.len],
+                    x: vec![0.0; l.layout.len],
+                    s: Scratch::new(l.layout.len),
+                })
+                .collect(),
+        }
+    }
+}
+
+/// Fine padded index of the node `2·c` where `c` are the coarse coordinates of row
+/// `q` of `coarse` at x = 0.
+fn fine_row_base<const D: usize>(fine: &Layout<D>, row: [usize; D]) -> usize {
+    let mut c = [0isize; D];
+    for k in 1..D {
+        c[k] = 2 * row[k] as isize;
+    }
+    fine.index_signed(c)
+}
+
+/// The children `2I + o` of a coarse node with their prolongation weights.
+fn children<const D: usize>(fine: &Layout<D>) -> Vec<([isize; D], isize, f64)> {
+    box_offsets::<D>(1)
+        .into_iter()
+        .map(|o| {
+            let w = o.iter().map(|&c| if c == 0 { 1.0 } else { 0.5 }).product();
+            (o, fine.offset(o), w)
+        })
+        .collect()
+}
+
+/// The parents of a fine node at relative fine coordinates `s` (relative to `2I`),
+/// as coarse displacements from `I` with weights.
+fn parents<const D: usize>(s: [isize; D]) -> Vec<([isize; D], f64)> {
+    let mut out = vec![([0isize; D], 1.0)];
+    for k in 0..D {
+        let mut next = Vec::with_capacity(out.len() * 2);
+        for (c, w) in out {
+            if s[k] % 2 == 0 {
+                let mut c = c;
+                c[k] = s[k] / 2;
+                next.push((c, w));
+            } else {
+                for p in [(s[k] - 1) / 2, (s[k] + 1) / 2] {
+                    let mut c = c;
+                    c[k] = p;
+                    next.push((c, w * 0.5));
+                }
+            }
+        }
+        out = next;
+    }
+    out
+}
+
+/// `b_c = Pᵀ r_f` on the coarse unknowns.
+fn restrict<const D: usize>(fine: &Level<D>, coarse: &Level<D>, rf: &[f64], bc: &mut [f64]) {
+    let kids: Vec<(isize, f64)> = children(&fine.layout)
+        .into_iter()
+        .map(|(_, o, w)| (o, w))
+        .collect();
+    let cl = &coarse.layout;
+    let rl = cl.row_len();
+    bc.par_chunks_mut(rl)
+        .enumerate()
+        .with_min_len(4)
+        .for_each(|(q, row)| {
+            let Some(c) = cl.interior_row(q) else { return };
+            let fbase = fine_row_base(&fine.layout, c);
+            for xi in 0..cl.shape[0] {
+                let i = q * rl + cl.pad + xi;
+                row[cl.pad + xi] = if coarse.mask[i] {
+                    let f0 = (fbase + 2 * xi) as isize;
+                    kids.iter().map(|&(o, w)| w * rf[(f0 + o) as usize]).sum()
+                } else {
+                    0.0
+                };
+            }
+        });
+}
+
+/// `x_f += P x_c` on the fine unknowns.
+fn prolong_add<const D: usize>(fine: &Level<D>, coarse: &Level<D>, xc: &[f64], xf: &mut [f64]) {
+    let fl = &fine.layout;
+    let rl = fl.row_len();
+    xf.par_chunks_mut(rl)
+        .enumerate()
+        .with_min_len(4)
+        .for_each(|(q, row)| {
+            let Some(c) = fl.interior_row(q) else { return };
+            // Parent rows (axes ≥ 1) with weights.
+            let mut rows = vec![([0isize; D], 1.0)];
+            for k in 1..D {
+                let ck = c[k] as isize;
+                let mut next = Vec::with_capacity(rows.len() * 2);
+                for (p, w) in rows {
+                    if ck % 2 == 0 {
+                        let mut p = p;
+                        p[k] = ck / 2;
+                        next.push((p, w));
+                    } else {
+                        for v in [ck / 2, ck / 2 + 1] {
+                            let mut p = p;
+                            p[k] = v;
+                            next.push((p, w * 0.5));
+                        }
+                    }
+                }
+                rows = next;
+            }
+            let bases: Vec<(usize, f64)> = rows
+                .into_iter()
+                .map(|(p, w)| (coarse.layout.index_signed(p), w))
+                .collect();
+            for xi in 0..fl.shape[0] {
+                let i = q * rl + fl.pad + xi;
+                if !fine.mask[i] {
+                    continue;
+                }
+                let h = xi / 2;
+                let v: f64 = if xi % 2 == 0 {
+                    bases.iter().map(|&(b, w)| w * xc[b + h]).sum()
+                } else {
+                    bases
+                        .iter()
+                        .map(|&(b, w)| 0.5 * w * (xc[b + h] + xc[b + h + 1]))
+                        .sum()
+                };
+                row[fl.pad + xi] += v;
+            }
+        });
+}
+
+/// The Galerkin coarse level `Pᵀ A P` of `fine`.
+pub(crate) fn galerkin<const D: usize>(fine: &Level<D>) -> Level<D> {
+    let fl = &fine.layout;
+    let shape = fl.shape.map(|n| n.div_ceil(2));
+    let cl = Layout::new(shape, fl.pad);
+    let mut mask = vec![false; cl.len];
+    for i in cl.interior().collect::<Vec<_>>() {
+        let c = cl.coords(i);
+        let f = fl.index_signed(c.map(|v| 2 * v));
+        mask[i] = fine.mask[f];
+    }
+    let rf = fine
+        .coords
+        .iter()
+        .flat_map(|o| o.iter().map(|c| c.abs()))
+        .max()
+        .unwrap_or(0);
+    let rc = (1 + rf + 1) / 2;
+    let ccoords = box_offsets::<D>(rc);
+    let coffsets: Vec<isize> = ccoords.iter().map(|&o| cl.offset(o)).collect();
+    let kc = ccoords.len();
+    let kids = children(fl);
+    // table[child][entry] = [(coarse stencil index, weight)]
+    let table: Vec<Vec<Vec<(usize, f64)>>> = kids
+        .iter()
+        .map(|(o, _, wo)| {
+            fine.coords
+                .iter()
+                .map(|e| {
+                    let mut s = *o;
+                    for k in 0..D {
+                        s[k] += e[k];
+                    }
+                    parents(s)
+                        .into_iter()
+                        .map(|(c, w)| {
+                            let idx = ccoords
+                                .iter()
+                                .position(|x| *x == c)
+                                .expect("coarse stencil covers the product");
+                            (idx, wo * w)
+                        })
+                        .collect()
+                })
+                .collect()
+        })
+        .collect();
+    let mut coefs = vec![0.0; cl.len * kc];
+    let rl = cl.row_len();
+    let kf = fine.offsets.len();
+    coefs
+        .par_chunks_mut(rl * kc)
+        .enumerate()
+        .for_each(|(q, rowc)| {
+            let Some(c) = cl.interior_row(q) else { return };
+            let fbase = fine_row_base(fl, c);
+            for xi in 0..cl.shape[0] {
+                let ci = q * rl + cl.pad + xi;
+                if !mask[ci] {
+                    continue;
+                }
+                let acc = &mut rowc[(cl.pad + xi) * kc..(cl.pad + xi + 1) * kc];
+                let f0 = (fbase + 2 * xi) as isize;
+                for (ki, (_, ooff, _)) in kids.iter().enumerate() {
+                    let i = (f0 + ooff) as usize;
+                    if !fine.mask[i] {
+                        continue;
+                    }
+                    let row: &[f64] = match &fine.coefs {
+                        Coefs::Const(c) => c,
+                        Coefs::Stored(c) => &c[i * kf..(i + 1) * kf],
+                    };
+                    for (e, (&a, &off)) in row.iter().zip(&fine.offsets).enumerate() {
+                        if a == 0.0 || !fine.mask[(i as isize + off) as usize] {
+                            continue;
+                        }
+                        for &(jc, w) in &table[ki][e] {
+                            if mask[(ci as isize + coffsets[jc]) as usize] {
+                                acc[jc] += w * a;
+                            }
+                        }
+                    }
+                }
+            }
+        });
+    let centre = ccoords
+        .iter()
+        .position(|o| o.iter().all(|&c| c == 0))
+        .expect("centre");
+    let dinv: Vec<f64> = (0..cl.len)
+        .map(|i| {
+            if mask[i] {
+                1.0 / coefs[i * kc + centre]
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    Level {
+        unknowns: mask.iter().filter(|&&m| m).count(),
+        layout: cl,
+        mask,
+        coords: ccoords,
+        offsets: coffsets,
+        coefs: Coefs::Stored(coefs),
+        dinv,
+        lmax: 2.0,
+    }
+}

@@ -1,0 +1,34 @@
+//! Input and output for swarmsteer, on plain data (no dependency on the core crate).
+//!
+//! * [`load_map`] / [`parse_csv_map`] turn a PNG, BMP, PGM/PPM or TIFF image, or a CSV of
+//!   `0`/`1`, into a [`MapImage`] of free/obstacle cells.
+//! * [`write_npy_f64`] / [`read_npy_f64`] store `f64` arrays as NumPy `.npy` files.
+//! * [`render_field`] draws a governing field (colormap of φ, isocurves, direction
+//!   arrows, target, colour bar) into an [`image::RgbImage`]; [`save_png`] writes it.
+//!
+//! All fallible functions return [`IoError`], whose messages name the file involved.
+//!
+//! ```
+//! use swarmsteer_io::{LoadOptions, parse_csv_map};
+//!
+//! let map = parse_csv_map("# a 3×2 map\n1,1,0\n1,0,0\n", "demo.csv", &LoadOptions::default())?;
+//! assert_eq!((map.width, map.height), (3, 2));
+//! assert_eq!(map.free, [true, true, false, true, false, false]);
+//!
+//! let err = parse_csv_map("1,1\n1,2\n", "bad.csv", &LoadOptions::default()).unwrap_err();
+//! assert_eq!(err.to_string(), "CSV map 'bad.csv' line 2, column 3: expected 0 or 1, found '2'");
+//! # Ok::<(), swarmsteer_io::IoError>(())
+//! ```
+
+mod error;
+mod map;
+mod npy;
+mod render;
+
+pub use error::IoError;
+pub use map::{LoadOptions, MapImage, load_map, parse_csv_map};
+pub use npy::{read_npy_f64, write_npy_f64};
+pub use render::{
+    COLORBAR_WIDTH, FieldView, OBSTACLE_COLOUR, RenderOptions, Segment, UNREACHABLE_COLOUR,
+    colormap, isocurve_segments, render_field, save_png,
+};

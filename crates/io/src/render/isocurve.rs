@@ -1,0 +1,116 @@
+//! Isocurves by marching squares.
+
+/// A line segment `[start, end]`, each point `[x, y]` in map coordinates
+/// (node `(x, y)` sits at integer coordinates).
+pub type Segment = [[f64; 2]; 2];
+
+/// Marching squares: the pieces of the isocurve `phi = level` on a row-major
+/// `width × height` grid of node values.
+///
+/// Only cells whose four corners are finite contribute, so curves never enter obstacles
+/// or unreachable areas. A node counts as "above" when `phi > level`; crossings are placed
+/// by linear interpolation along cell edges, and saddle cells are resolved with the mean
+/// of the four corners. Returns an empty list if `phi.len() != width * height`.
+pub fn isocurve_segments(width: usize, height: usize, phi: &[f64], level: f64) -> Vec<Segment> {
+    let mut out = Vec::new();
+    if phi.len() != width * height || width < 2 || height < 2 || !level.is_finite() {
+        return out;
+    }
+    for y in 0..height - 1 {
+        for x in 0..width - 1 {
+            // Corners clockwise from top-left: a (x,y), b (x+1,y), c (x+1,y+1), d (x,y+1).
+            let pos = [
+                [x as f64, y as f64],
+                [x as f64 + 1.0, y as f64],
+                [x as f64 + 1.0, y as f64 + 1.0],
+                [x as f64, y as f64 + 1.0],
+            ];
+            let v = [
+                phi[y * width + x],
+                phi[y * width + x + 1],
+                phi[(y + 1) * width + x + 1],
+                phi[(y + 1) * width + x],
+            ];
+            if v.iter().any(|p| !p.is_finite()) {
+                continue;
+            }
+            let above = v.map(|p| p > level);
+            // Crossing point on edge i (corner i to corner i+1): top, right, bottom, left.
+            let cross: [Option<[f64; 2]>; 4] = std::array::from_fn(|i| {
+                let j = (i + 1) % 4;
+                (above[i] != above[j]).then(|| {
+                    let t = (level - v[i]) / (v[j] - v[i]);
+                    [
+                        pos[i][0] + t * (pos[j][0] - pos[i][0]),
+                        pos[i][1] + t * (pos[j][1] - pos[i][1]),
+                    ]
+                })
+            });
+            let pts: Vec<(usize, [f64; 2])> = cross
+                .iter()
+                .enumerate()
+                .filter_map(|(i, c)| c.map(|p| (i, p)))
+                .collect();
+            match pts.len() {
+                2 => out.push([pts[0].1, pts[1].1]),
+                4 => {
+                    let centre_above = v.iter().sum::<f64>() / 4.0 > level;
+                    let e = |i: usize| cross[i].expect("saddle has four crossings");
+                    if above[0] == centre_above {
+                        // a and c are joined through the centre: cut off corners b and d.
+                        out.push([e(0), e(1)]);
+                        out.push([e(2), e(3)]);
+                    } else {
+                        // Cut off corners a and c.
+                        out.push([e(3), e(0)]);
+                        out.push([e(1), e(2)]);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn linear_ramp_gives_vertical_segments() {
+        let (w, h) = (6, 4);
+        let phi: Vec<f64> = (0..w * h).map(|i| (i % w) as f64).collect();
+        let segs = isocurve_segments(w, h, &phi, 2.5);
+        assert_eq!(segs.len(), h - 1);
+        for (y, s) in segs.iter().enumerate() {
+            let y = y as f64;
+            let mut s = *s;
+            s.sort_by(|p, q| p[1].total_cmp(&q[1]));
+            assert_eq!(s, [[2.5, y], [2.5, y + 1.0]]);
+        }
+        // Interpolated position.
+        let segs = isocurve_segments(w, h, &phi, 0.25);
+        assert_eq!(segs.len(), h - 1);
+        assert!(segs.iter().flatten().all(|p| (p[0] - 0.25).abs() < 1e-12));
+        // Outside the range: nothing.
+        assert!(isocurve_segments(w, h, &phi, 10.0).is_empty());
+        assert!(isocurve_segments(w, h, &phi, -1.0).is_empty());
+    }
+
+    #[test]
+    fn nan_cells_are_skipped_and_saddles_split() {
+        let (w, h) = (6, 4);
+        let mut phi: Vec<f64> = (0..w * h).map(|i| (i % w) as f64).collect();
+        phi[w + 2] = f64::NAN; // node (2, 1) touches cells (1..=2, 0..=1)
+        let segs = isocurve_segments(w, h, &phi, 2.5);
+        // Cells (2,0) and (2,1) are dropped; only row 2 remains.
+        assert_eq!(segs.len(), 1);
+        assert!(segs[0].iter().all(|p| p[1] >= 2.0));
+
+        let saddle = [1.0, 0.0, 0.0, 1.0]; // 2×2: a=1, b=0, d=0, c=1
+        let segs = isocurve_segments(2, 2, &saddle, 0.4);
+        assert_eq!(segs.len(), 2);
+        assert!(isocurve_segments(3, 3, &saddle, 0.5).is_empty()); // length mismatch
+    }
+}
