@@ -107,16 +107,18 @@ impl<const D: usize> FieldSolver<D> {
                 Stencil::laplacian(),
                 2,
                 Smoothing {
-                    degree: 2,
+                    degree: 1,
                     ratio: 4.0,
+                    cycles: 1,
                 },
             ),
             Pde::Biharmonic => (
                 Stencil::biharmonic(),
                 3,
                 Smoothing {
-                    degree: 3,
-                    ratio: 8.0,
+                    degree: 2,
+                    ratio: 6.0,
+                    cycles: 2,
                 },
             ),
         };
@@ -196,27 +198,106 @@ impl<const D: usize> FieldSolver<D> {
                 fixed_nodes += 1;
             }
         }
+        let x0 = |i: usize| boundary_value(i);
+        let solved = self.solve_masked(mask, &fixed, x0)?;
+        let phi: Vec<f64> = (0..layout.len)
+            .map(|i| {
+                if dist[i].is_finite() {
+                    solved.phi[i]
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect();
+        let t2 = Instant::now();
+        let guard = self.params.geodesic_guard_deg.map(f64::to_radians);
+        let direction = gradient::directions(layout, &phi, &dist, &is_target, guard);
+        let t3 = Instant::now();
+        let unreachable_nodes =
+            grid.free_nodes() - layout.interior().filter(|&i| dist[i].is_finite()).count();
+        let stats = FieldStats {
+            nodes: grid.nodes(),
+            free_nodes: grid.free_nodes(),
+            unknowns: solved.unknowns,
+            fixed_nodes,
+            target_nodes: target_nodes.len(),
+            unreachable_nodes,
+            residual: solved.residual,
+            iterations: solved.iterations,
+            solver: solved.solver,
+            levels: solved.levels,
+            timings: Timings {
+                prepare_s: self.prepare_s,
+                distance_s: (t1 - t0).as_secs_f64(),
+                solve_s: (t2 - t1).as_secs_f64(),
+                gradient_s: (t3 - t2).as_secs_f64(),
+            },
+        };
+        Ok(Field {
+            grid: self.grid.clone(),
+            target: *target,
+            is_target,
+            phi,
+            distance: dist,
+            direction,
+            stats,
+        })
+    }
+
+    /// Solve the field's PDE with arbitrary Dirichlet values: every free node of
+    /// depth 1 (harmonic) or depth ≤ 2 (biharmonic) takes `boundary(node)`, and φ is
+    /// solved for on all deeper free nodes. Returns φ as a row-major array (NaN on
+    /// obstacles) with the solve's report. This is the building block of
+    /// [`FieldSolver::solve`]; it also lets users impose boundary values of their own.
+    ///
+    /// # Errors
+    /// [`CoreError::SolverFailed`].
+    pub fn solve_dirichlet(
+        &self,
+        boundary: impl Fn([isize; D]) -> f64,
+    ) -> Result<(Vec<f64>, SolveReport), CoreError> {
+        let layout = self.grid.layout();
+        let depth = self.grid.depth_padded();
+        let mask: Vec<bool> = depth.iter().map(|&d| d >= self.min_depth).collect();
+        let mut fixed = vec![0.0; layout.len];
+        for i in layout.interior() {
+            if depth[i] > 0 && !mask[i] {
+                fixed[i] = boundary(layout.coords(i));
+            }
+        }
+        let solved = self.solve_masked(mask, &fixed, |_| 0.0)?;
+        let free = self.grid.free_padded();
+        let phi: Vec<f64> = (0..layout.len)
+            .map(|i| if free[i] { solved.phi[i] } else { f64::NAN })
+            .collect();
+        Ok((layout.unpad_array(&phi), solved.report()))
+    }
+
+    /// Solve for the nodes in `mask` (a subset of the prepared unknowns) with the
+    /// prescribed values `fixed` elsewhere, starting from `x0` on the unknowns.
+    fn solve_masked(
+        &self,
+        mask: Vec<bool>,
+        fixed: &[f64],
+        x0: impl Fn(usize) -> f64,
+    ) -> Result<Solved, CoreError> {
+        let layout = self.grid.layout();
         let fine = Level::constant(layout.clone(), mask, &self.stencil);
         let mut b = vec![0.0; layout.len];
-        fine.apply(&fixed, None, &mut b);
+        fine.apply(fixed, None, &mut b);
         b.iter_mut().for_each(|v| *v = -*v);
         let mut x: Vec<f64> = (0..layout.len)
-            .map(|i| if fine.mask[i] { boundary_value(i) } else { 0.0 })
+            .map(|i| if fine.mask[i] { x0(i) } else { 0.0 })
             .collect();
         let (iterations, solver, levels) = match &self.hierarchy {
             Some(h) => {
-                let c = h.pcg(
-                    &fine,
-                    &b,
-                    &mut x,
-                    self.params.tolerance,
-                    self.params.max_iterations,
-                );
-                if !(c.residual <= self.params.tolerance.max(1e-6)) {
+                let tol = self.params.effective_tolerance();
+                let c = h.pcg(&fine, &b, &mut x, tol, self.params.max_iterations);
+                if !(c.residual <= tol.max(1e-6)) {
                     return Err(CoreError::SolverFailed {
                         solver: "multigrid",
                         reason: format!(
-                            "no convergence after {} iterations (relative residual {:.3e}); try --solver direct",
+                            "no convergence after {} iterations (relative residual {:.3e}); try the direct solver",
                             c.iterations, c.residual
                         ),
                     });
@@ -234,52 +315,55 @@ impl<const D: usize> FieldSolver<D> {
         let residual = if bnorm > 0.0 {
             dot(&r, &r).sqrt() / bnorm
         } else {
-            0.0
+            dot(&r, &r).sqrt()
         };
-        let phi: Vec<f64> = (0..layout.len)
-            .map(|i| {
-                if fine.mask[i] {
-                    x[i]
-                } else if dist[i].is_finite() {
-                    fixed[i]
-                } else {
-                    f64::NAN
-                }
-            })
+        let phi = (0..layout.len)
+            .map(|i| if fine.mask[i] { x[i] } else { fixed[i] })
             .collect();
-        let t2 = Instant::now();
-        let guard = self.params.geodesic_guard_deg.map(f64::to_radians);
-        let direction = gradient::directions(layout, &phi, &dist, &is_target, guard);
-        let t3 = Instant::now();
-        let unreachable_nodes =
-            grid.free_nodes() - layout.interior().filter(|&i| dist[i].is_finite()).count();
-        let stats = FieldStats {
-            nodes: grid.nodes(),
-            free_nodes: grid.free_nodes(),
+        Ok(Solved {
+            phi,
             unknowns: fine.unknowns,
-            fixed_nodes,
-            target_nodes: target_nodes.len(),
-            unreachable_nodes,
             residual,
             iterations,
             solver,
             levels,
-            timings: Timings {
-                prepare_s: self.prepare_s,
-                distance_s: (t1 - t0).as_secs_f64(),
-                solve_s: (t2 - t1).as_secs_f64(),
-                gradient_s: (t3 - t2).as_secs_f64(),
-            },
-        };
-        Ok(Field {
-            grid: self.grid.clone(),
-            target: *target,
-            is_target,
-            phi,
-            distance: dist,
-            direction,
-            stats,
         })
+    }
+}
+
+/// The linear solve behind a field.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SolveReport {
+    /// Unknowns solved for.
+    pub unknowns: usize,
+    /// Relative residual ‖b − A x‖₂ / ‖b‖₂.
+    pub residual: f64,
+    /// Iterations (0 for a direct solve).
+    pub iterations: usize,
+    /// "multigrid" or "direct".
+    pub solver: &'static str,
+    /// Grid levels used.
+    pub levels: usize,
+}
+
+struct Solved {
+    phi: Vec<f64>,
+    unknowns: usize,
+    residual: f64,
+    iterations: usize,
+    solver: &'static str,
+    levels: usize,
+}
+
+impl Solved {
+    fn report(&self) -> SolveReport {
+        SolveReport {
+            unknowns: self.unknowns,
+            residual: self.residual,
+            iterations: self.iterations,
+            solver: self.solver,
+            levels: self.levels,
+        }
     }
 }
 

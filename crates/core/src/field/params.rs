@@ -54,7 +54,10 @@ pub struct FieldParams {
     /// Linear solver.
     pub solver: SolverKind,
     /// Relative residual ‖b − A x‖ / ‖b‖ at which the iterative solver stops.
-    pub tolerance: f64,
+    /// `None` (default) picks the value at which φ agrees with the exact discrete
+    /// solution to about 1e-8 relative: 1e-8 for the harmonic, 1e-10 for the
+    /// biharmonic operator (whose conditioning is the square of the harmonic one's).
+    pub tolerance: Option<f64>,
     /// Iteration limit of the iterative solver.
     pub max_iterations: usize,
     /// Remedy for the harmonic field's dead ends (not in the paper; `None` keeps the
@@ -72,7 +75,7 @@ impl Default for FieldParams {
             pde: Pde::default(),
             boundary: Boundary::default(),
             solver: SolverKind::default(),
-            tolerance: 1e-10,
+            tolerance: None,
             max_iterations: 400,
             geodesic_guard_deg: None,
         }
@@ -80,12 +83,22 @@ impl Default for FieldParams {
 }
 
 impl FieldParams {
+    /// The solver tolerance in force (see [`FieldParams::tolerance`]).
+    pub fn effective_tolerance(&self) -> f64 {
+        self.tolerance.unwrap_or(match self.pde {
+            Pde::Harmonic => 1e-8,
+            Pde::Biharmonic => 1e-10,
+        })
+    }
+
     /// Check every numeric parameter.
     ///
     /// # Errors
     /// [`CoreError::InvalidParameter`] naming the first bad parameter.
     pub fn validate(&self) -> Result<(), CoreError> {
-        positive("tolerance", self.tolerance)?;
+        if let Some(t) = self.tolerance {
+            positive("tolerance", t)?;
+        }
         if self.max_iterations == 0 {
             return Err(CoreError::InvalidParameter {
                 name: "max_iterations",

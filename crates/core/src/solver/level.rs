@@ -15,7 +15,8 @@ const CHUNK: usize = 1 << 14;
 pub(crate) enum Coefs {
     /// The same stencil at every unknown (the finest level).
     Const(Vec<f64>),
-    /// One stencil per padded node, `len × offsets` (Galerkin coarse levels).
+    /// One stencil per padded node (Galerkin coarse levels), entry-major:
+    /// coefficient `e` of node `i` at `e * len + i`.
     Stored(Vec<f64>),
 }
 
@@ -30,6 +31,8 @@ pub(crate) struct Level<const D: usize> {
     pub offsets: Vec<isize>,
     pub coefs: Coefs,
     pub dinv: Vec<f64>,
+    /// Per padded row: whether it holds an unknown.
+    pub active: Vec<bool>,
     /// Upper estimate of the largest eigenvalue of D⁻¹A.
     pub lmax: f64,
 }
@@ -45,6 +48,7 @@ impl<const D: usize> Level<D> {
         let lmax = stencil.coefs.iter().map(|c| c.abs()).sum::<f64>() / c0;
         Self {
             unknowns: mask.iter().filter(|&&m| m).count(),
+            active: active_rows(&layout, &mask),
             offsets: stencil.offsets.iter().map(|&o| layout.offset(o)).collect(),
             coords: stencil.offsets.clone(),
             coefs: Coefs::Const(stencil.coefs.clone()),
@@ -62,51 +66,69 @@ impl<const D: usize> Level<D> {
     /// Call `f(j, a_ij)` for every stencil entry of unknown `i`.
     #[inline]
     pub(crate) fn for_each_entry(&self, i: usize, mut f: impl FnMut(usize, f64)) {
-        let k = self.offsets.len();
-        let coefs: &[f64] = match &self.coefs {
-            Coefs::Const(c) => c,
-            Coefs::Stored(c) => &c[i * k..(i + 1) * k],
-        };
-        for (o, &c) in self.offsets.iter().zip(coefs) {
-            f((i as isize + o) as usize, c);
+        for (e, &o) in self.offsets.iter().enumerate() {
+            f((i as isize + o) as usize, self.coef(i, e));
+        }
+    }
+
+    /// Coefficient `e` of node `i`.
+    #[inline]
+    pub(crate) fn coef(&self, i: usize, e: usize) -> f64 {
+        match &self.coefs {
+            Coefs::Const(c) => c[e],
+            Coefs::Stored(c) => c[e * self.layout.len + i],
         }
     }
 
     /// `y = b − A x` on the unknowns (with `b = None`: `y = A x`), zero elsewhere.
+    ///
+    /// Row by row, one stencil entry at a time: each entry is a contiguous
+    /// multiply-add over the row, which the compiler vectorises.
     pub(crate) fn apply(&self, x: &[f64], b: Option<&[f64]>, y: &mut [f64]) {
         let rl = self.layout.row_len();
-        let (pad, w, k) = (self.layout.pad, self.layout.shape[0], self.offsets.len());
+        let (pad, w, len) = (self.layout.pad, self.layout.shape[0], self.layout.len);
         y.par_chunks_mut(rl)
             .enumerate()
             .with_min_len(MIN_ROWS)
             .for_each(|(q, yrow)| {
-                if self.layout.interior_row(q).is_none() {
+                if !self.active[q] {
                     return;
                 }
-                let base = q * rl;
-                for xi in pad..pad + w {
-                    let i = base + xi;
-                    if !self.mask[i] {
-                        yrow[xi] = 0.0;
-                        continue;
-                    }
-                    let mut s = 0.0;
+                let base = q * rl + pad;
+                let yr = &mut yrow[pad..pad + w];
+                yr.fill(0.0);
+                for (e, &o) in self.offsets.iter().enumerate() {
+                    let start = (base as isize + o) as usize;
+                    let xs = &x[start..start + w];
                     match &self.coefs {
                         Coefs::Const(c) => {
-                            for (o, &c) in self.offsets.iter().zip(c) {
-                                s += c * x[(i as isize + o) as usize];
+                            let c = c[e];
+                            for (y, &xv) in yr.iter_mut().zip(xs) {
+                                *y += c * xv;
                             }
                         }
                         Coefs::Stored(c) => {
-                            for (o, &c) in self.offsets.iter().zip(&c[i * k..(i + 1) * k]) {
-                                s += c * x[(i as isize + o) as usize];
+                            let cs = &c[e * len + base..e * len + base + w];
+                            for ((y, &xv), &cv) in yr.iter_mut().zip(xs).zip(cs) {
+                                *y += cv * xv;
                             }
                         }
                     }
-                    yrow[xi] = match b {
-                        Some(b) => b[i] - s,
-                        None => s,
-                    };
+                }
+                let m = &self.mask[base..base + w];
+                match b {
+                    Some(b) => {
+                        for ((y, &m), &bv) in yr.iter_mut().zip(m).zip(&b[base..base + w]) {
+                            *y = if m { bv - *y } else { 0.0 };
+                        }
+                    }
+                    None => {
+                        for (y, &m) in yr.iter_mut().zip(m) {
+                            if !m {
+                                *y = 0.0;
+                            }
+                        }
+                    }
                 }
             });
     }
@@ -130,15 +152,22 @@ impl<const D: usize> Level<D> {
         let delta = 0.5 * (lmax - lmin);
         let sigma = theta / delta;
         let mut rho = 1.0 / sigma;
+        // d = D⁻¹ r / θ with r = b − A x
         if zero {
-            s.r.copy_from_slice(b);
+            zip2(&mut s.d, b, &self.dinv, |d, b, di| *d = b * di / theta);
+            if degree > 1 {
+                s.r.copy_from_slice(b);
+            }
         } else {
             self.apply(x, Some(b), &mut s.r);
+            zip2(&mut s.d, &s.r, &self.dinv, |d, r, di| *d = r * di / theta);
         }
-        // d = D⁻¹ r / θ
-        zip2(&mut s.d, &s.r, &self.dinv, |d, r, di| *d = r * di / theta);
         for step in 0..degree {
-            zip1(x, &s.d, |x, d| *x += d);
+            if zero && step == 0 {
+                x.copy_from_slice(&s.d);
+            } else {
+                zip1(x, &s.d, |x, d| *x += d);
+            }
             if step + 1 == degree {
                 break;
             }
@@ -158,16 +187,14 @@ impl<const D: usize> Level<D> {
     /// Gershgorin bound.
     pub(crate) fn estimate_lmax(&mut self, iterations: usize) {
         let mut gersh: f64 = 0.0;
-        let k = self.offsets.len();
-        if let Coefs::Stored(c) = &self.coefs {
-            for i in 0..self.mask.len() {
-                if self.mask[i] {
-                    let row: f64 = c[i * k..(i + 1) * k].iter().map(|v| v.abs()).sum();
-                    gersh = gersh.max(row * self.dinv[i]);
-                }
-            }
-        } else {
+        if matches!(self.coefs, Coefs::Const(_)) {
             return;
+        }
+        for i in 0..self.mask.len() {
+            if self.mask[i] {
+                let row: f64 = (0..self.offsets.len()).map(|e| self.coef(i, e).abs()).sum();
+                gersh = gersh.max(row * self.dinv[i]);
+            }
         }
         let mut v: Vec<f64> = (0..self.mask.len())
             .map(|i| {
@@ -196,6 +223,14 @@ impl<const D: usize> Level<D> {
     }
 }
 
+/// Per padded row of `layout`: whether it is an interior row holding an unknown.
+pub(crate) fn active_rows<const D: usize>(layout: &Layout<D>, mask: &[bool]) -> Vec<bool> {
+    let rl = layout.row_len();
+    (0..layout.len / rl)
+        .map(|q| layout.interior_row(q).is_some() && mask[q * rl..(q + 1) * rl].iter().any(|&m| m))
+        .collect()
+}
+
 /// Work vectors of one level.
 #[derive(Debug, Clone)]
 pub(crate) struct Scratch {
@@ -219,6 +254,27 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.par_chunks(CHUNK)
         .zip(b.par_chunks(CHUNK))
         .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>())
+        .collect::<Vec<f64>>()
+        .iter()
+        .sum()
+}
+
+/// The CG update `x += α p`, `r −= α A p`, returning `‖r‖²` (one fused pass,
+/// deterministic).
+pub(crate) fn cg_update(x: &mut [f64], r: &mut [f64], p: &[f64], ap: &[f64], alpha: f64) -> f64 {
+    x.par_chunks_mut(CHUNK)
+        .zip(r.par_chunks_mut(CHUNK))
+        .zip(p.par_chunks(CHUNK))
+        .zip(ap.par_chunks(CHUNK))
+        .map(|(((x, r), p), ap)| {
+            let mut rr = 0.0;
+            for (((x, r), &p), &ap) in x.iter_mut().zip(r.iter_mut()).zip(p).zip(ap) {
+                *x += alpha * p;
+                *r -= alpha * ap;
+                rr += *r * *r;
+            }
+            rr
+        })
         .collect::<Vec<f64>>()
         .iter()
         .sum()

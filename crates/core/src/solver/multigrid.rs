@@ -20,7 +20,7 @@
 use rayon::prelude::*;
 
 use super::direct::DirectSolver;
-use super::level::{Coefs, Level, Scratch, dot, zip1};
+use super::level::{Coefs, Level, Scratch, active_rows, cg_update, dot, zip1};
 use crate::error::CoreError;
 use crate::layout::{Layout, box_offsets};
 
@@ -34,6 +34,8 @@ const POWER_ITERATIONS: usize = 10;
 pub(crate) struct Smoothing {
     pub degree: usize,
     pub ratio: f64,
+    /// Coarse corrections per level: 1 = V-cycle, 2 = W-cycle.
+    pub cycles: usize,
 }
 
 /// Coarse levels and the coarsest factorisation of one operator on one map.
@@ -127,9 +129,7 @@ impl<const D: usize> Hierarchy<D> {
                 break;
             }
             let alpha = rz / pap;
-            zip1(x, &p, |x, p| *x += alpha * p);
-            zip1(&mut r, &ap, |r, ap| *r -= alpha * ap);
-            rnorm = dot(&r, &r).sqrt();
+            rnorm = cg_update(x, &mut r, &p, &ap, alpha).sqrt();
             iterations += 1;
             if rnorm <= tol * bnorm {
                 break;
@@ -150,7 +150,7 @@ impl<const D: usize> Hierarchy<D> {
 
     /// One V-cycle: `z ≈ A⁻¹ r` on the finest level.
     fn vcycle(&self, fine: &Level<D>, r: &[f64], z: &mut [f64], work: &mut Work) {
-        let Smoothing { degree, ratio } = self.smoothing;
+        let Smoothing { degree, ratio, .. } = self.smoothing;
         z.fill(0.0);
         fine.smooth(r, z, true, &mut work.fine, degree, ratio);
         fine.apply(z, Some(r), &mut work.fine.r);
@@ -164,7 +164,11 @@ impl<const D: usize> Hierarchy<D> {
     /// Solve the coarse problem on level `l` (0 = first coarse level) for the
     /// residual `rf` of the level above it, leaving the result in `work.levels[l].x`.
     fn descend(&self, l: usize, above: &Level<D>, rf: &[f64], work: &mut Work) {
-        let Smoothing { degree, ratio } = self.smoothing;
+        let Smoothing {
+            degree,
+            ratio,
+            cycles,
+        } = self.smoothing;
         let level = &self.coarse[l];
         {
             let w = &mut work.levels[l];
@@ -179,14 +183,19 @@ impl<const D: usize> Hierarchy<D> {
         {
             let w = &mut work.levels[l];
             level.smooth(&w.b, &mut w.x, true, &mut w.s, degree, ratio);
-            level.apply(&w.x, Some(&w.b), &mut w.s.r);
         }
-        let residual = std::mem::take(&mut work.levels[l].s.r);
-        self.descend(l + 1, level, &residual, work);
-        work.levels[l].s.r = residual;
-        let (head, tail) = work.levels.split_at_mut(l + 1);
-        let w = &mut head[l];
-        prolong_add(level, &self.coarse[l + 1], &tail[0].x, &mut w.x);
+        for _ in 0..cycles {
+            {
+                let w = &mut work.levels[l];
+                level.apply(&w.x, Some(&w.b), &mut w.s.r);
+            }
+            let residual = std::mem::take(&mut work.levels[l].s.r);
+            self.descend(l + 1, level, &residual, work);
+            work.levels[l].s.r = residual;
+            let (head, tail) = work.levels.split_at_mut(l + 1);
+            prolong_add(level, &self.coarse[l + 1], &tail[0].x, &mut head[l].x);
+        }
+        let w = &mut work.levels[l];
         level.smooth(&w.b, &mut w.x, false, &mut w.s, degree, ratio);
     }
 }
@@ -391,7 +400,6 @@ pub(crate) fn galerkin<const D: usize>(fine: &Level<D>) -> Level<D> {
         .collect();
     let mut coefs = vec![0.0; cl.len * kc];
     let rl = cl.row_len();
-    let kf = fine.offsets.len();
     coefs
         .par_chunks_mut(rl * kc)
         .enumerate()
@@ -410,11 +418,8 @@ pub(crate) fn galerkin<const D: usize>(fine: &Level<D>) -> Level<D> {
                     if !fine.mask[i] {
                         continue;
                     }
-                    let row: &[f64] = match &fine.coefs {
-                        Coefs::Const(c) => c,
-                        Coefs::Stored(c) => &c[i * kf..(i + 1) * kf],
-                    };
-                    for (e, (&a, &off)) in row.iter().zip(&fine.offsets).enumerate() {
+                    for (e, &off) in fine.offsets.iter().enumerate() {
+                        let a = fine.coef(i, e);
                         if a == 0.0 || !fine.mask[(i as isize + off) as usize] {
                             continue;
                         }
@@ -440,8 +445,22 @@ pub(crate) fn galerkin<const D: usize>(fine: &Level<D>) -> Level<D> {
             }
         })
         .collect();
+    // Node-major (built per row) to entry-major (applied per entry).
+    let len = cl.len;
+    let mut by_entry = vec![0.0; len * kc];
+    by_entry
+        .par_chunks_mut(len)
+        .enumerate()
+        .for_each(|(e, out)| {
+            for (i, v) in out.iter_mut().enumerate() {
+                *v = coefs[i * kc + e];
+            }
+        });
+    drop(coefs);
+    let coefs = by_entry;
     Level {
         unknowns: mask.iter().filter(|&&m| m).count(),
+        active: active_rows(&cl, &mask),
         layout: cl,
         mask,
         coords: ccoords,

@@ -1,0 +1,137 @@
+//! The field benchmark: grid size × stage × time, printed as a table.
+
+use std::time::Instant;
+
+use swarmsteer_core::maps::scattered_disks;
+use swarmsteer_core::{FieldParams, FieldSolver, Pde, Target};
+
+/// One measured configuration.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BenchRow {
+    /// Grid side (nodes).
+    pub size: usize,
+    /// "harmonic" or "biharmonic".
+    pub pde: &'static str,
+    /// Unknowns solved for.
+    pub unknowns: usize,
+    /// CG iterations.
+    pub iterations: usize,
+    /// Map preparation (hierarchy), seconds.
+    pub prepare_s: f64,
+    /// Intrinsic distance, seconds.
+    pub distance_s: f64,
+    /// Solve, seconds.
+    pub solve_s: f64,
+    /// Gradient, seconds.
+    pub gradient_s: f64,
+    /// distance + solve + gradient, seconds.
+    pub field_s: f64,
+    /// A new target on the prepared map (distance + solve + gradient), seconds.
+    pub retarget_s: f64,
+    /// Relative residual.
+    pub residual: f64,
+}
+
+/// The benchmark map of side `size`: an open square with scattered round obstacles
+/// (about one per 5,000 nodes).
+pub fn bench_map(size: usize) -> swarmsteer_core::maps::BuiltinMap {
+    scattered_disks(size, size * size / 5000, 42)
+}
+
+/// Measure every size in `sizes` for both PDEs, best of `repeats` runs per stage.
+pub fn run(sizes: &[usize], repeats: usize) -> anyhow::Result<Vec<BenchRow>> {
+    let mut rows = Vec::new();
+    for &size in sizes {
+        let map = bench_map(size);
+        for pde in [Pde::Harmonic, Pde::Biharmonic] {
+            let params = FieldParams {
+                pde,
+                ..FieldParams::default()
+            };
+            let mut best: Option<BenchRow> = None;
+            for _ in 0..repeats.max(1) {
+                let grid = map.canvas.clone().into_grid();
+                let t = Instant::now();
+                let solver = FieldSolver::new(grid, params.clone())?;
+                let prepare_s = t.elapsed().as_secs_f64();
+                let field = solver.solve(&Target::point(map.target))?;
+                let st = field.stats();
+                let moved = nearest_free(&map.canvas, [0.85 * size as f64, 0.6 * size as f64]);
+                let t = Instant::now();
+                let _ = solver.solve(&Target::point(moved))?;
+                let retarget_s = t.elapsed().as_secs_f64();
+                let tm = st.timings;
+                let row = BenchRow {
+                    size,
+                    pde: match pde {
+                        Pde::Harmonic => "harmonic",
+                        Pde::Biharmonic => "biharmonic",
+                    },
+                    unknowns: st.unknowns,
+                    iterations: st.iterations,
+                    prepare_s,
+                    distance_s: tm.distance_s,
+                    solve_s: tm.solve_s,
+                    gradient_s: tm.gradient_s,
+                    field_s: tm.distance_s + tm.solve_s + tm.gradient_s,
+                    retarget_s,
+                    residual: st.residual,
+                };
+                best = Some(match best {
+                    Some(b) if b.field_s + b.prepare_s <= row.field_s + row.prepare_s => b,
+                    _ => row,
+                });
+            }
+            rows.extend(best);
+        }
+    }
+    Ok(rows)
+}
+
+/// The rows as a Markdown table.
+pub fn table(rows: &[BenchRow]) -> String {
+    let mut out = String::from(
+        "| grid | pde | unknowns | CG its | prepare s | distance s | solve s | gradient s | field s | prepare+field s | new target s | residual |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in rows {
+        out += &format!(
+            "| {0}² | {1} | {2} | {3} | {4:.3} | {5:.3} | {6:.3} | {7:.3} | {8:.3} | {9:.3} | {10:.3} | {11:.1e} |\n",
+            r.size,
+            r.pde,
+            r.unknowns,
+            r.iterations,
+            r.prepare_s,
+            r.distance_s,
+            r.solve_s,
+            r.gradient_s,
+            r.field_s,
+            r.prepare_s + r.field_s,
+            r.retarget_s,
+            r.residual
+        );
+    }
+    out
+}
+
+/// The free node nearest to `p` (by Chebyshev rings).
+fn nearest_free(c: &swarmsteer_core::maps::Canvas, p: [f64; 2]) -> [f64; 2] {
+    let (x0, y0) = (p[0] as isize, p[1] as isize);
+    for r in 0..(c.width.max(c.height) as isize) {
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let (x, y) = (x0 + dx, y0 + dy);
+                if (dx.abs() == r || dy.abs() == r)
+                    && x >= 0
+                    && y >= 0
+                    && (x as usize) < c.width
+                    && (y as usize) < c.height
+                    && c.free[y as usize * c.width + x as usize]
+                {
+                    return [x as f64, y as f64];
+                }
+            }
+        }
+    }
+    p
+}
