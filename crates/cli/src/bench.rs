@@ -135,3 +135,40 @@ fn nearest_free(c: &swarmsteer_core::maps::Canvas, p: [f64; 2]) -> [f64; 2] {
     }
     p
 }
+
+/// Error of the intrinsic distance against the exact Euclidean distance.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct DistanceError {
+    /// Side of the empty square.
+    pub size: usize,
+    /// Largest relative error.
+    pub max_rel: f64,
+    /// Mean relative error.
+    pub mean_rel: f64,
+}
+
+/// Measure δ against |p − q| in an empty `size`×`size` square from its centre.
+pub fn distance_error(size: usize) -> DistanceError {
+    let g =
+        swarmsteer_core::Grid2::new([size, size], &vec![true; size * size]).expect("non-empty map");
+    let c = size / 2;
+    let l = g.layout();
+    let d = swarmsteer_core::distance::geodesic_distance(&g, &[l.index([c, c])]);
+    let (mut max_rel, mut sum, mut n) = (0.0f64, 0.0, 0usize);
+    for y in 0..size {
+        for x in 0..size {
+            let e = (x as f64 - c as f64).hypot(y as f64 - c as f64);
+            if e > 0.0 {
+                let rel = d[l.index([x, y])] / e - 1.0;
+                max_rel = max_rel.max(rel);
+                sum += rel;
+                n += 1;
+            }
+        }
+    }
+    DistanceError {
+        size,
+        max_rel,
+        mean_rel: sum / n as f64,
+    }
+}

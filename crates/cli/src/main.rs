@@ -1,9 +1,20 @@
-//! temp
-fn main() {
-    let sizes: Vec<usize> = std::env::args()
-        .skip(1)
-        .map(|s| s.parse().unwrap())
-        .collect();
-    let rows = swarmsteer::bench::run(&sizes, 1).unwrap();
-    print!("{}", swarmsteer::bench::table(&rows));
+//! `swarmsteer`: parse the command line, run, print errors with their causes.
+//!
+//! Exit status: 0 on success, 1 when the input or a computation fails, 2 for a
+//! malformed command line (from clap).
+
+use clap::Parser;
+
+fn main() -> std::process::ExitCode {
+    let cli = swarmsteer::cli::Cli::parse();
+    match swarmsteer::run(cli) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            for cause in e.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            std::process::ExitCode::from(1)
+        }
+    }
 }

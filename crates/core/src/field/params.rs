@@ -55,7 +55,7 @@ pub struct FieldParams {
     pub solver: SolverKind,
     /// Relative residual ‖b − A x‖ / ‖b‖ at which the iterative solver stops.
     /// `None` (default) picks the value at which φ agrees with the exact discrete
-    /// solution to about 1e-8 relative: 1e-8 for the harmonic, 1e-10 for the
+    /// solution to about 1e-8 relative: 1e-9 for the harmonic, 1e-10 for the
     /// biharmonic operator (whose conditioning is the square of the harmonic one's).
     pub tolerance: Option<f64>,
     /// Iteration limit of the iterative solver.
@@ -86,7 +86,7 @@ impl FieldParams {
     /// The solver tolerance in force (see [`FieldParams::tolerance`]).
     pub fn effective_tolerance(&self) -> f64 {
         self.tolerance.unwrap_or(match self.pde {
-            Pde::Harmonic => 1e-8,
+            Pde::Harmonic => 1e-9,
             Pde::Biharmonic => 1e-10,
         })
     }

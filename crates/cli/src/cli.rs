@@ -1,0 +1,209 @@
+//! Command-line syntax.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// Steer a swarm of micro-robots with one global actuating field.
+///
+/// swarmsteer computes the governing field of a map (the direction every robot should
+/// take to reach the target through the free space), and from it the one common
+/// direction per time step that brings the whole swarm to the target.
+#[derive(Debug, Parser)]
+#[command(name = "swarmsteer", version, about, long_about = None, propagate_version = true)]
+#[command(
+    after_help = "Exit status: 0 on success, 1 when the input or a computation fails (the message says what and where), 2 for a malformed command line."
+)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Compute the governing field of a map and write φ, δ, the directions and a picture.
+    #[command(long_about = FIELD_HELP)]
+    Field(FieldArgs),
+    /// Run the built-in demo (no input files needed) and write its pictures.
+    Demo(DemoArgs),
+    /// Time the field computation on generated maps and print a table.
+    Bench(BenchArgs),
+}
+
+const FIELD_HELP: &str = "Compute the governing field of a map (Section III of the paper).
+
+MAP is an image (PNG, BMP, PGM/PPM, TIFF) where free space is brighter than
+--threshold (use --invert for dark free space), or a CSV grid of 0 (obstacle) and
+1 (free). Coordinates are pixels: x = column, y = row, origin at the top-left pixel
+centre.
+
+The field: the intrinsic (geodesic) distance δ from the target is computed for every
+free pixel; φ solves the harmonic (Δφ = 0) or biharmonic (Δ²φ = 0) equation with
+φ = δ on the boundary (--boundary distance, Eq. 5) or φ = 1 (--boundary constant,
+Eq. 4), and φ = 0 on the target; the direction at each pixel is −∇φ/‖∇φ‖.
+
+Written into --out DIR (created if needed; existing files are kept unless --force):
+  phi.npy        f64 H×W, NaN on obstacles and on pixels not connected to the target
+  distance.npy   f64 H×W, δ in pixels (NaN likewise)
+  direction.npy  f64 H×W×2, unit vector (ux, uy) per pixel (x right, y down);
+                 (0, 0) on target pixels, NaN on obstacles
+  field.png      colormap of φ with isocurves, arrows and the target
+
+Example:
+  swarmsteer field maze.png --target 35,160 --target-radius 5 --out out/ --json";
+
+/// A target position `X,Y`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Point(pub [f64; 2]);
+
+impl std::str::FromStr for Point {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+        if parts.len() != 2 {
+            return Err(format!(
+                "expected X,Y (two numbers separated by a comma), found '{s}'"
+            ));
+        }
+        let mut p = [0.0; 2];
+        for (v, t) in p.iter_mut().zip(&parts) {
+            *v = t
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("'{t}' is not a finite number (in '{s}')"))?;
+        }
+        Ok(Point(p))
+    }
+}
+
+/// Interior equation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PdeArg {
+    /// Δφ = 0 (Eq. 1): fast, but has dead ends at convex wall corners.
+    Harmonic,
+    /// Δ²φ = 0 (Eq. 2/3): smoother, no dead ends (the paper's field).
+    Biharmonic,
+}
+
+/// Boundary values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BoundaryArg {
+    /// φ = intrinsic distance to the target on the boundary (Eq. 5).
+    Distance,
+    /// φ = 1 on the boundary (Eq. 4).
+    Constant,
+}
+
+/// Linear solver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SolverArg {
+    /// Multigrid-preconditioned conjugate gradients (fast, linear in pixels).
+    Multigrid,
+    /// Sparse Cholesky (exact reference; slow on big maps).
+    Direct,
+}
+
+/// How to read the map.
+#[derive(Debug, Clone, Args)]
+pub struct MapArgs {
+    /// Grey level (0–255) above which an image pixel is free space.
+    #[arg(long, default_value_t = 128, value_name = "LEVEL")]
+    pub threshold: u8,
+    /// Dark pixels (CSV: 0) are free space instead of bright ones (CSV: 1).
+    #[arg(long)]
+    pub invert: bool,
+    /// Physical size of one pixel in µm, carried into the reports.
+    #[arg(long, value_name = "UM")]
+    pub pixel_size: Option<f64>,
+}
+
+/// `swarmsteer field`.
+#[derive(Debug, Clone, Args)]
+pub struct FieldArgs {
+    /// The map: an image or a CSV grid.
+    #[arg(value_name = "MAP")]
+    pub map: PathBuf,
+    /// Target position in pixels, `X,Y` (x = column, y = row).
+    #[arg(long, value_name = "X,Y", allow_hyphen_values = true)]
+    pub target: Point,
+    /// Target radius in pixels: every free pixel within it has φ = 0 (0 = one pixel).
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "R",
+        allow_hyphen_values = true
+    )]
+    pub target_radius: f64,
+    /// Interior equation.
+    #[arg(long, value_enum, default_value_t = PdeArg::Biharmonic)]
+    pub pde: PdeArg,
+    /// Boundary values.
+    #[arg(long, value_enum, default_value_t = BoundaryArg::Distance)]
+    pub boundary: BoundaryArg,
+    /// Linear solver.
+    #[arg(long, value_enum, default_value_t = SolverArg::Multigrid)]
+    pub solver: SolverArg,
+    /// Relative residual at which the iterative solver stops [default: 1e-8
+    /// harmonic, 1e-10 biharmonic].
+    #[arg(long, value_name = "T", allow_hyphen_values = true)]
+    pub tolerance: Option<f64>,
+    /// Remedy for dead ends (not in the paper): limit the angle between the field
+    /// and the geodesic descent direction to DEG degrees (0–90).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub geodesic_guard: Option<f64>,
+    /// Also trace streamlines from every N-th pixel (per axis) and report the fraction
+    /// that reaches the target.
+    #[arg(long, value_name = "N")]
+    pub streamlines: Option<usize>,
+    /// How to read the map.
+    #[command(flatten)]
+    pub map_args: MapArgs,
+    /// Output folder (created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+    /// Print a JSON report on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Picture: output pixels per map pixel [default: automatic, 1–4].
+    #[arg(long, value_name = "S")]
+    pub scale: Option<u32>,
+    /// Picture: number of isocurves.
+    #[arg(long, default_value_t = 24, value_name = "N")]
+    pub isocurves: usize,
+}
+
+/// `swarmsteer demo`.
+#[derive(Debug, Clone, Args)]
+pub struct DemoArgs {
+    /// Output folder.
+    #[arg(long, default_value = "swarmsteer-demo", value_name = "DIR")]
+    pub out: PathBuf,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// `swarmsteer bench`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchArgs {
+    /// Grid sides to measure.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "256,512,1024",
+        value_name = "N,..."
+    )]
+    pub sizes: Vec<usize>,
+    /// Runs per configuration (the fastest is reported).
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    pub repeats: usize,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}

@@ -1,0 +1,27 @@
+//! `swarmsteer bench`.
+
+use anyhow::{Result, bail};
+
+use crate::cli::BenchArgs;
+
+/// Run the field benchmark and print its table (or JSON).
+pub fn run(args: &BenchArgs) -> Result<()> {
+    if args.sizes.iter().any(|&s| s < 16) {
+        bail!("--sizes: every grid side must be at least 16");
+    }
+    let distance = crate::bench::distance_error(201);
+    let rows = crate::bench::run(&args.sizes, args.repeats)?;
+    if args.json {
+        let v = serde_json::json!({ "fields": rows, "distance_error": distance });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        print!("{}", crate::bench::table(&rows));
+        println!(
+            "\nintrinsic distance vs exact Euclidean distance, empty {0}×{0} square, source at the centre: max relative error {1:.2} %, mean {2:.2} %",
+            distance.size,
+            100.0 * distance.max_rel,
+            100.0 * distance.mean_rel
+        );
+    }
+    Ok(())
+}
