@@ -281,7 +281,7 @@ fn a_target_disk_is_all_zero_and_unreachable_pockets_are_reported() {
     for y in 4..17 {
         for x in 4..17 {
             let r = ((x as f64 - 10.0).powi(2) + (y as f64 - 10.0).powi(2)).sqrt();
-            m.canvas.free[y * w + x] = r < 5.0 || r >= 6.5;
+            m.canvas.free[y * w + x] = !(5.0..6.5).contains(&r);
         }
     }
     let grid = m.canvas.into_grid();

@@ -3,7 +3,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde::Serialize;
 use swarmsteer_core::field::reach_fraction;
 use swarmsteer_core::{
@@ -117,8 +117,7 @@ pub fn read_map(path: &Path, args: &MapArgs) -> Result<Grid2> {
         invert: args.invert,
     };
     let map = load_map(path, &opts)?;
-    Grid2::new([map.width, map.height], &map.free)
-        .with_context(|| format!("map '{}'", path.display()))
+    Grid2::new([map.width, map.height], &map.free).map_err(|e| anyhow::anyhow!("map '{}': {e}", path.display()))
 }
 
 /// The field parameters given on the command line.
@@ -277,7 +276,7 @@ pub fn run(args: &FieldArgs) -> Result<()> {
     // Fail on a bad target before creating any output.
     target
         .nodes(&grid)
-        .with_context(|| format!("map '{}'", args.map.display()))?;
+        .map_err(|e| anyhow::anyhow!("map '{}': {e}", args.map.display()))?;
     let out = OutputDir::prepare(&args.out, &FIELD_FILES, args.force)?;
     let render = RenderOptions {
         scale: args.scale,

@@ -293,7 +293,7 @@ impl<const D: usize> FieldSolver<D> {
             Some(h) => {
                 let tol = self.params.effective_tolerance();
                 let c = h.pcg(&fine, &b, &mut x, tol, self.params.max_iterations);
-                if !(c.residual <= tol.max(1e-6)) {
+                if c.residual.is_nan() || c.residual > tol.max(1e-6) {
                     return Err(CoreError::SolverFailed {
                         solver: "multigrid",
                         reason: format!(

@@ -1,0 +1,191 @@
+//! Drives the real `swarmsteer` binary in temporary folders.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use swarmsteer_io::read_npy_f64;
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(name)
+}
+
+fn swarmsteer(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_swarmsteer"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Run and expect failure with exit code 1 and a message containing every `needle`.
+fn fails_with(args: &[&str], needles: &[&str]) {
+    let o = swarmsteer(args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: expected '{n}' in: {err}");
+    }
+}
+
+#[test]
+fn field_writes_arrays_picture_and_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let map = data("branch.png");
+    let o = swarmsteer(&[
+        "field",
+        map.to_str().unwrap(),
+        "--target",
+        "35,160",
+        "--target-radius",
+        "4",
+        "--pixel-size",
+        "2.5",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout is one JSON object");
+    for key in ["nodes", "free_nodes", "unknowns", "unreachable_nodes", "residual"] {
+        assert!(v[key].is_number(), "{key} missing: {v}");
+    }
+    for key in ["load_s", "distance_s", "solve_s", "total_s"] {
+        assert!(v["timings"][key].as_f64().unwrap() >= 0.0, "timings.{key}");
+    }
+    assert_eq!(v["nodes"], 480 * 320);
+    assert_eq!(v["unreachable_nodes"], 0);
+    assert!(v["residual"].as_f64().unwrap() < 1e-8);
+    assert_eq!(v["pde"], "biharmonic");
+    assert!((v["max_distance_um"].as_f64().unwrap() / v["max_distance_px"].as_f64().unwrap() - 2.5).abs() < 1e-12);
+
+    let (shape, phi) = read_npy_f64(&out.join("phi.npy")).unwrap();
+    assert_eq!(shape, vec![320, 480]);
+    let (_, dist) = read_npy_f64(&out.join("distance.npy")).unwrap();
+    let (dshape, dir) = read_npy_f64(&out.join("direction.npy")).unwrap();
+    assert_eq!(dshape, vec![320, 480, 2]);
+    let free = v["free_nodes"].as_u64().unwrap() as usize;
+    assert_eq!(phi.iter().filter(|x| x.is_finite()).count(), free);
+    assert_eq!(dist.iter().filter(|x| x.is_finite()).count(), free);
+    // Target pixel: φ = 0, direction (0, 0); corner pixel (0, 0) is an obstacle: NaN.
+    let i = 160 * 480 + 35;
+    assert_eq!(phi[i], 0.0);
+    assert_eq!((dir[2 * i], dir[2 * i + 1]), (0.0, 0.0));
+    assert!(phi[0].is_nan() && dir[0].is_nan());
+    // Far end of the top leaf: the direction points back towards the trunk (left).
+    let j = 45 * 480 + 440;
+    assert!(dir[2 * j] < -0.8, "({}, {})", dir[2 * j], dir[2 * j + 1]);
+    let img = image_size(&out.join("field.png"));
+    assert!(img.0 >= 480 && img.1 >= 320);
+}
+
+fn image_size(p: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(p).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+    let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+    let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+    (w, h)
+}
+
+#[test]
+fn existing_outputs_are_not_overwritten_without_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    std::fs::write(dir.path().join("phi.npy"), b"precious").unwrap();
+    let map = data("obstacles.png");
+    let args = ["field", map.to_str().unwrap(), "--target", "290,160", "--out", out];
+    fails_with(&args, &["refusing to overwrite", "phi.npy", "--force"]);
+    assert_eq!(std::fs::read(dir.path().join("phi.npy")).unwrap(), b"precious");
+    let mut forced = args.to_vec();
+    forced.push("--force");
+    let o = swarmsteer(&forced);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("residual"));
+}
+
+#[test]
+fn csv_maps_and_inverted_maps_are_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("room.csv");
+    let mut text = String::new();
+    for y in 0..12 {
+        let row: Vec<&str> = (0..20).map(|x| if x == 10 && y < 8 { "0" } else { "1" }).collect();
+        text += &row.join(",");
+        text += "\n";
+    }
+    std::fs::write(&csv, &text).unwrap();
+    let out = dir.path().join("a");
+    let o = swarmsteer(&["field", csv.to_str().unwrap(), "--target", "17,2", "--pde", "harmonic", "--out", out.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["free_nodes"], 240 - 8);
+    // Inverted, the wall becomes the only free space and the target is an obstacle.
+    let out = dir.path().join("b");
+    fails_with(
+        &["field", csv.to_str().unwrap(), "--invert", "--target", "17,2", "--out", out.to_str().unwrap()],
+        &["inside an obstacle"],
+    );
+}
+
+#[test]
+fn unreachable_pixels_are_reported_and_nan() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("two.csv");
+    // Two rooms separated by a full wall at x = 5.
+    let text: String = (0..6).map(|_| "1,1,1,1,1,0,1,1,1\n").collect();
+    std::fs::write(&csv, text).unwrap();
+    let out = dir.path().join("o");
+    let o = swarmsteer(&["field", csv.to_str().unwrap(), "--target", "1,1", "--out", out.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("18 free pixels are not connected"));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["unreachable_nodes"], 18);
+    let (_, phi) = read_npy_f64(&out.join("phi.npy")).unwrap();
+    assert!(phi[8].is_nan() && phi[0].is_finite());
+}
+
+#[test]
+fn bad_inputs_give_clear_errors_not_panics() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let out = out.to_str().unwrap();
+    let map = data("channel.png");
+    let map = map.to_str().unwrap();
+    fails_with(&["field", "no/such/map.png", "--target", "1,1", "--out", out], &["no/such/map.png"]);
+    let fake = dir.path().join("fake.png");
+    std::fs::write(&fake, "this is not an image").unwrap();
+    fails_with(&["field", fake.to_str().unwrap(), "--target", "1,1", "--out", out], &["fake.png"]);
+    let empty = dir.path().join("empty.csv");
+    std::fs::write(&empty, "").unwrap();
+    fails_with(&["field", empty.to_str().unwrap(), "--target", "0,0", "--out", out], &["empty.csv"]);
+    let walls = dir.path().join("walls.csv");
+    std::fs::write(&walls, "0,0,0\n0,0,0\n").unwrap();
+    fails_with(&["field", walls.to_str().unwrap(), "--target", "0,0", "--out", out], &["no free space"]);
+    fails_with(&["field", map, "--target", "400,10", "--out", out], &["outside the map"]);
+    fails_with(&["field", map, "--target", "0,0", "--out", out], &["inside an obstacle"]);
+    fails_with(&["field", map, "--target", "35,255", "--target-radius", "-2", "--out", out], &["target-radius"]);
+    fails_with(&["field", map, "--target", "35,255", "--tolerance", "-1", "--out", out], &["tolerance"]);
+    fails_with(&["field", map, "--target", "35,255", "--geodesic-guard", "120", "--out", out], &["geodesic_guard"]);
+    // Nothing was created for the failed runs.
+    assert!(!Path::new(out).join("phi.npy").exists());
+    // Malformed command lines: exit code 2 from the parser.
+    let o = swarmsteer(&["field", map, "--target", "3;4", "--out", out]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("X,Y"));
+    let o = swarmsteer(&["field", map, "--target", "nan,4", "--out", out]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn help_explains_the_field_command() {
+    let o = swarmsteer(&["field", "--help"]);
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    for needle in ["--target", "--pde", "--boundary", "phi.npy", "direction.npy", "x = column"] {
+        assert!(text.contains(needle), "help lacks {needle}");
+    }
+}
