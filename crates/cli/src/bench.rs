@@ -26,7 +26,8 @@ pub struct BenchRow {
     pub gradient_s: f64,
     /// distance + solve + gradient, seconds.
     pub field_s: f64,
-    /// A new target on the prepared map (distance + solve + gradient), seconds.
+    /// A new target on the prepared map (distance + solve + gradient), median of 5
+    /// re-solves alternating between two targets, seconds.
     pub retarget_s: f64,
     /// Relative residual.
     pub residual: f64,
@@ -56,10 +57,20 @@ pub fn run(sizes: &[usize], repeats: usize) -> anyhow::Result<Vec<BenchRow>> {
                 let prepare_s = t.elapsed().as_secs_f64();
                 let field = solver.solve(&Target::point(map.target))?;
                 let st = field.stats();
+                // The dynamic-target case: re-solve on the prepared map, alternating
+                // between two targets; the median of 5 re-solves.
                 let moved = nearest_free(&map.canvas, [0.85 * size as f64, 0.6 * size as f64]);
-                let t = Instant::now();
-                let _ = solver.solve(&Target::point(moved))?;
-                let retarget_s = t.elapsed().as_secs_f64();
+                let mut times: Vec<f64> = (0..5)
+                    .map(|k| {
+                        let t = Instant::now();
+                        let target = if k % 2 == 0 { moved } else { map.target };
+                        solver
+                            .solve(&Target::point(target))
+                            .map(|_| t.elapsed().as_secs_f64())
+                    })
+                    .collect::<Result<_, _>>()?;
+                times.sort_by(f64::total_cmp);
+                let retarget_s = times[2];
                 let tm = st.timings;
                 let row = BenchRow {
                     size,

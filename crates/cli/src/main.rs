@@ -13,7 +13,12 @@ fn main() -> std::process::ExitCode {
             let top = e.to_string();
             eprintln!("error: {top}");
             // Causes whose text the message already carries are not repeated.
-            for cause in e.chain().skip(1).map(|c| c.to_string()).filter(|c| !top.contains(c.as_str())) {
+            for cause in e
+                .chain()
+                .skip(1)
+                .map(|c| c.to_string())
+                .filter(|c| !top.contains(c.as_str()))
+            {
                 eprintln!("  caused by: {cause}");
             }
             std::process::ExitCode::from(1)

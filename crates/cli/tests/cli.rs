@@ -6,7 +6,9 @@ use std::process::{Command, Output};
 use swarmsteer_io::read_npy_f64;
 
 fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/data")
+        .join(name)
 }
 
 fn swarmsteer(args: &[&str]) -> Output {
@@ -50,8 +52,15 @@ fn field_writes_arrays_picture_and_json() {
         "--json",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout is one JSON object");
-    for key in ["nodes", "free_nodes", "unknowns", "unreachable_nodes", "residual"] {
+    let v: serde_json::Value =
+        serde_json::from_slice(&o.stdout).expect("stdout is one JSON object");
+    for key in [
+        "nodes",
+        "free_nodes",
+        "unknowns",
+        "unreachable_nodes",
+        "residual",
+    ] {
         assert!(v[key].is_number(), "{key} missing: {v}");
     }
     for key in ["load_s", "distance_s", "solve_s", "total_s"] {
@@ -61,7 +70,11 @@ fn field_writes_arrays_picture_and_json() {
     assert_eq!(v["unreachable_nodes"], 0);
     assert!(v["residual"].as_f64().unwrap() < 1e-8);
     assert_eq!(v["pde"], "biharmonic");
-    assert!((v["max_distance_um"].as_f64().unwrap() / v["max_distance_px"].as_f64().unwrap() - 2.5).abs() < 1e-12);
+    assert!(
+        (v["max_distance_um"].as_f64().unwrap() / v["max_distance_px"].as_f64().unwrap() - 2.5)
+            .abs()
+            < 1e-12
+    );
 
     let (shape, phi) = read_npy_f64(&out.join("phi.npy")).unwrap();
     assert_eq!(shape, vec![320, 480]);
@@ -97,9 +110,19 @@ fn existing_outputs_are_not_overwritten_without_force() {
     let out = dir.path().to_str().unwrap();
     std::fs::write(dir.path().join("phi.npy"), b"precious").unwrap();
     let map = data("obstacles.png");
-    let args = ["field", map.to_str().unwrap(), "--target", "290,160", "--out", out];
+    let args = [
+        "field",
+        map.to_str().unwrap(),
+        "--target",
+        "290,160",
+        "--out",
+        out,
+    ];
     fails_with(&args, &["refusing to overwrite", "phi.npy", "--force"]);
-    assert_eq!(std::fs::read(dir.path().join("phi.npy")).unwrap(), b"precious");
+    assert_eq!(
+        std::fs::read(dir.path().join("phi.npy")).unwrap(),
+        b"precious"
+    );
     let mut forced = args.to_vec();
     forced.push("--force");
     let o = swarmsteer(&forced);
@@ -113,20 +136,40 @@ fn csv_maps_and_inverted_maps_are_read() {
     let csv = dir.path().join("room.csv");
     let mut text = String::new();
     for y in 0..12 {
-        let row: Vec<&str> = (0..20).map(|x| if x == 10 && y < 8 { "0" } else { "1" }).collect();
+        let row: Vec<&str> = (0..20)
+            .map(|x| if x == 10 && y < 8 { "0" } else { "1" })
+            .collect();
         text += &row.join(",");
         text += "\n";
     }
     std::fs::write(&csv, &text).unwrap();
     let out = dir.path().join("a");
-    let o = swarmsteer(&["field", csv.to_str().unwrap(), "--target", "17,2", "--pde", "harmonic", "--out", out.to_str().unwrap(), "--json"]);
+    let o = swarmsteer(&[
+        "field",
+        csv.to_str().unwrap(),
+        "--target",
+        "17,2",
+        "--pde",
+        "harmonic",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["free_nodes"], 240 - 8);
     // Inverted, the wall becomes the only free space and the target is an obstacle.
     let out = dir.path().join("b");
     fails_with(
-        &["field", csv.to_str().unwrap(), "--invert", "--target", "17,2", "--out", out.to_str().unwrap()],
+        &[
+            "field",
+            csv.to_str().unwrap(),
+            "--invert",
+            "--target",
+            "17,2",
+            "--out",
+            out.to_str().unwrap(),
+        ],
         &["inside an obstacle"],
     );
 }
@@ -139,7 +182,15 @@ fn unreachable_pixels_are_reported_and_nan() {
     let text: String = (0..6).map(|_| "1,1,1,1,1,0,1,1,1\n").collect();
     std::fs::write(&csv, text).unwrap();
     let out = dir.path().join("o");
-    let o = swarmsteer(&["field", csv.to_str().unwrap(), "--target", "1,1", "--out", out.to_str().unwrap(), "--json"]);
+    let o = swarmsteer(&[
+        "field",
+        csv.to_str().unwrap(),
+        "--target",
+        "1,1",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("18 free pixels are not connected"));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -155,21 +206,96 @@ fn bad_inputs_give_clear_errors_not_panics() {
     let out = out.to_str().unwrap();
     let map = data("channel.png");
     let map = map.to_str().unwrap();
-    fails_with(&["field", "no/such/map.png", "--target", "1,1", "--out", out], &["no/such/map.png"]);
+    fails_with(
+        &["field", "no/such/map.png", "--target", "1,1", "--out", out],
+        &["no/such/map.png"],
+    );
     let fake = dir.path().join("fake.png");
     std::fs::write(&fake, "this is not an image").unwrap();
-    fails_with(&["field", fake.to_str().unwrap(), "--target", "1,1", "--out", out], &["fake.png"]);
+    fails_with(
+        &[
+            "field",
+            fake.to_str().unwrap(),
+            "--target",
+            "1,1",
+            "--out",
+            out,
+        ],
+        &["fake.png"],
+    );
     let empty = dir.path().join("empty.csv");
     std::fs::write(&empty, "").unwrap();
-    fails_with(&["field", empty.to_str().unwrap(), "--target", "0,0", "--out", out], &["empty.csv"]);
+    fails_with(
+        &[
+            "field",
+            empty.to_str().unwrap(),
+            "--target",
+            "0,0",
+            "--out",
+            out,
+        ],
+        &["empty.csv"],
+    );
     let walls = dir.path().join("walls.csv");
     std::fs::write(&walls, "0,0,0\n0,0,0\n").unwrap();
-    fails_with(&["field", walls.to_str().unwrap(), "--target", "0,0", "--out", out], &["no free space"]);
-    fails_with(&["field", map, "--target", "400,10", "--out", out], &["outside the map"]);
-    fails_with(&["field", map, "--target", "0,0", "--out", out], &["inside an obstacle"]);
-    fails_with(&["field", map, "--target", "35,255", "--target-radius", "-2", "--out", out], &["target-radius"]);
-    fails_with(&["field", map, "--target", "35,255", "--tolerance", "-1", "--out", out], &["tolerance"]);
-    fails_with(&["field", map, "--target", "35,255", "--geodesic-guard", "120", "--out", out], &["geodesic_guard"]);
+    fails_with(
+        &[
+            "field",
+            walls.to_str().unwrap(),
+            "--target",
+            "0,0",
+            "--out",
+            out,
+        ],
+        &["no free space"],
+    );
+    fails_with(
+        &["field", map, "--target", "400,10", "--out", out],
+        &["outside the map"],
+    );
+    fails_with(
+        &["field", map, "--target", "0,0", "--out", out],
+        &["inside an obstacle"],
+    );
+    fails_with(
+        &[
+            "field",
+            map,
+            "--target",
+            "35,255",
+            "--target-radius",
+            "-2",
+            "--out",
+            out,
+        ],
+        &["target-radius"],
+    );
+    fails_with(
+        &[
+            "field",
+            map,
+            "--target",
+            "35,255",
+            "--tolerance",
+            "-1",
+            "--out",
+            out,
+        ],
+        &["tolerance"],
+    );
+    fails_with(
+        &[
+            "field",
+            map,
+            "--target",
+            "35,255",
+            "--geodesic-guard",
+            "120",
+            "--out",
+            out,
+        ],
+        &["geodesic_guard"],
+    );
     // Nothing was created for the failed runs.
     assert!(!Path::new(out).join("phi.npy").exists());
     // Malformed command lines: exit code 2 from the parser.
@@ -185,7 +311,14 @@ fn help_explains_the_field_command() {
     let o = swarmsteer(&["field", "--help"]);
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout);
-    for needle in ["--target", "--pde", "--boundary", "phi.npy", "direction.npy", "x = column"] {
+    for needle in [
+        "--target",
+        "--pde",
+        "--boundary",
+        "phi.npy",
+        "direction.npy",
+        "x = column",
+    ] {
         assert!(text.contains(needle), "help lacks {needle}");
     }
 }

@@ -80,7 +80,12 @@ pub fn geodesic_distance<const D: usize>(grid: &Grid<D>, sources: &[usize]) -> V
     let moves = moves(grid);
     let max_len = moves.iter().map(|m| m.length).fold(1.0, f64::max);
     let n_buckets = max_len.ceil() as usize + 1;
-    let mut dist = vec![UNREACHABLE; free.len()];
+    // Obstacles start at −∞ so that no relaxation can ever reach them (one load fewer
+    // per relaxation); they are set back to UNREACHABLE at the end.
+    let mut dist: Vec<f64> = free
+        .iter()
+        .map(|&f| if f { UNREACHABLE } else { f64::NEG_INFINITY })
+        .collect();
     let mut settled = vec![false; free.len()];
     let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); n_buckets];
     let mut queued = 0usize;
@@ -105,9 +110,6 @@ pub fn geodesic_distance<const D: usize>(grid: &Grid<D>, sources: &[usize]) -> V
             let du = dist[u];
             for m in &moves {
                 let v = (u as isize + m.offset) as usize;
-                if !free[v] || settled[v] {
-                    continue;
-                }
                 let nd = du + m.length;
                 if nd < dist[v] && m.via.iter().all(|&o| free[(u as isize + o) as usize]) {
                     dist[v] = nd;
@@ -123,6 +125,11 @@ pub fn geodesic_distance<const D: usize>(grid: &Grid<D>, sources: &[usize]) -> V
             buckets[slot] = bucket;
         }
         k += 1;
+    }
+    for d in &mut dist {
+        if *d == f64::NEG_INFINITY {
+            *d = UNREACHABLE;
+        }
     }
     dist
 }

@@ -117,7 +117,8 @@ pub fn read_map(path: &Path, args: &MapArgs) -> Result<Grid2> {
         invert: args.invert,
     };
     let map = load_map(path, &opts)?;
-    Grid2::new([map.width, map.height], &map.free).map_err(|e| anyhow::anyhow!("map '{}': {e}", path.display()))
+    Grid2::new([map.width, map.height], &map.free)
+        .map_err(|e| anyhow::anyhow!("map '{}': {e}", path.display()))
 }
 
 /// The field parameters given on the command line.

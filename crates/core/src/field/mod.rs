@@ -170,6 +170,12 @@ impl<const D: usize> FieldSolver<D> {
     /// Target errors ([`CoreError::TargetOutside`], [`CoreError::TargetInObstacle`],
     /// a bad radius) and [`CoreError::SolverFailed`].
     pub fn solve(&self, target: &Target<D>) -> Result<Field<D>, CoreError> {
+        // Run on a worker thread of the pool: the many short parallel loops of the
+        // solver then fork and join without waking the pool from outside each time.
+        rayon::scope(|_| self.solve_here(target))
+    }
+
+    fn solve_here(&self, target: &Target<D>) -> Result<Field<D>, CoreError> {
         let grid = &*self.grid;
         let layout = grid.layout();
         let t0 = Instant::now();

@@ -16,8 +16,9 @@ pub(crate) enum Coefs {
     /// The same stencil at every unknown (the finest level).
     Const(Vec<f64>),
     /// One stencil per padded node (Galerkin coarse levels), entry-major:
-    /// coefficient `e` of node `i` at `e * len + i`.
-    Stored(Vec<f64>),
+    /// coefficient `e` of node `i` at `e * len + i`. Single precision: coarse
+    /// levels only precondition, and applying them is bound by memory traffic.
+    Stored(Vec<f32>),
 }
 
 /// A symmetric positive definite operator on the unknowns `mask` of `layout`. Every
@@ -76,7 +77,7 @@ impl<const D: usize> Level<D> {
     pub(crate) fn coef(&self, i: usize, e: usize) -> f64 {
         match &self.coefs {
             Coefs::Const(c) => c[e],
-            Coefs::Stored(c) => c[e * self.layout.len + i],
+            Coefs::Stored(c) => f64::from(c[e * self.layout.len + i]),
         }
     }
 
@@ -110,7 +111,7 @@ impl<const D: usize> Level<D> {
                         Coefs::Stored(c) => {
                             let cs = &c[e * len + base..e * len + base + w];
                             for ((y, &xv), &cv) in yr.iter_mut().zip(xs).zip(cs) {
-                                *y += cv * xv;
+                                *y += f64::from(cv) * xv;
                             }
                         }
                     }

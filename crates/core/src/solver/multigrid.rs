@@ -447,13 +447,13 @@ pub(crate) fn galerkin<const D: usize>(fine: &Level<D>) -> Level<D> {
         .collect();
     // Node-major (built per row) to entry-major (applied per entry).
     let len = cl.len;
-    let mut by_entry = vec![0.0; len * kc];
+    let mut by_entry = vec![0.0f32; len * kc];
     by_entry
         .par_chunks_mut(len)
         .enumerate()
         .for_each(|(e, out)| {
             for (i, v) in out.iter_mut().enumerate() {
-                *v = coefs[i * kc + e];
+                *v = coefs[i * kc + e] as f32;
             }
         });
     drop(coefs);
