@@ -171,30 +171,36 @@ fn biharmonic_streamlines_reach_the_target_from_every_node() {
 
 #[test]
 fn harmonic_streamlines_stall_at_dead_ends_and_the_guard_removes_them() {
-    let m = maps::branch();
-    let grid = m.canvas.clone().into_grid();
-    let fraction = |guard| {
-        let p = FieldParams {
-            pde: Pde::Harmonic,
-            geodesic_guard_deg: guard,
-            ..FieldParams::default()
+    for (m, stride) in [(maps::branch(), 3), (maps::serpentine(), 4)] {
+        let grid = m.canvas.clone().into_grid();
+        let fraction = |guard| {
+            let p = FieldParams {
+                pde: Pde::Harmonic,
+                geodesic_guard_deg: guard,
+                ..FieldParams::default()
+            };
+            let field = FieldSolver::new(grid.clone(), p)
+                .unwrap()
+                .solve(&Target::point(m.target))
+                .unwrap();
+            let (r, t) = reach_fraction(&field, stride, 0.5, Sampling::Bilinear);
+            r as f64 / t as f64
         };
-        let field = FieldSolver::new(grid.clone(), p)
-            .unwrap()
-            .solve(&Target::point(m.target))
-            .unwrap();
-        let (r, t) = reach_fraction(&field, 3, 0.5, Sampling::Bilinear);
-        r as f64 / t as f64
-    };
-    let paper = fraction(None);
-    let guarded = fraction(Some(60.0));
-    println!(
-        "harmonic field, branch map: {:.1} % of streamlines arrive; with a 60° guard {:.1} %",
-        100.0 * paper,
-        100.0 * guarded
-    );
-    assert!(paper < 0.5, "the harmonic field's dead ends: {paper}");
-    assert!(guarded > 0.99, "guarded: {guarded}");
+        let paper = fraction(None);
+        let guarded = fraction(Some(45.0));
+        println!(
+            "harmonic field, {} map: {:.1} % of streamlines arrive; with a 45° guard {:.1} %",
+            m.name,
+            100.0 * paper,
+            100.0 * guarded
+        );
+        assert!(
+            paper < 0.5,
+            "{}: the harmonic field's dead ends: {paper}",
+            m.name
+        );
+        assert_eq!(guarded, 1.0, "{}: guarded", m.name);
+    }
 }
 
 fn field_of(m: &BuiltinMap, pde: Pde) -> Field<2> {

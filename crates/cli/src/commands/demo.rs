@@ -30,10 +30,10 @@ fn variants() -> Vec<(&'static str, &'static str, FieldParams)> {
         ),
         (
             "harmonic-guard",
-            "harmonic + geodesic guard 60°",
+            "harmonic + geodesic guard 45°",
             FieldParams {
                 pde: Pde::Harmonic,
-                geodesic_guard_deg: Some(60.0),
+                geodesic_guard_deg: Some(45.0),
                 ..base.clone()
             },
         ),
