@@ -141,4 +141,56 @@ pub enum IoError {
         /// What is wrong.
         reason: String,
     },
+
+    /// A scenario file's extension is neither `.json` nor `.toml`.
+    #[error(
+        "cannot read scenario '{}': unsupported extension (accepted: .json, .toml)",
+        path.display()
+    )]
+    ScenarioExtension {
+        /// The file.
+        path: PathBuf,
+    },
+
+    /// A scenario file is not valid JSON or TOML.
+    #[error("scenario '{}' line {line}, column {column}: {format} syntax error: {message}", path.display())]
+    ScenarioSyntax {
+        /// The scenario file.
+        path: PathBuf,
+        /// `"JSON"` or `"TOML"`.
+        format: &'static str,
+        /// 1-based line of the error.
+        line: usize,
+        /// 1-based character column of the error.
+        column: usize,
+        /// The parser's message.
+        message: String,
+    },
+
+    /// A scenario key is missing, unknown, of the wrong type or out of range.
+    ///
+    /// `key` is a dotted path with 0-based indices, e.g. `speed`, `spawn.count` or
+    /// `spawn.points[3]` (robot 3).
+    #[error("scenario '{}': key '{key}': {reason}", path.display())]
+    ScenarioKey {
+        /// The scenario file.
+        path: PathBuf,
+        /// The offending key.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+
+    /// The map named by a scenario does not exist (or is not a file).
+    #[error(
+        "scenario '{}': map file '{}' not found",
+        path.display(),
+        map.display()
+    )]
+    ScenarioMapMissing {
+        /// The scenario file.
+        path: PathBuf,
+        /// The map path, resolved against the scenario file's folder.
+        map: PathBuf,
+    },
 }

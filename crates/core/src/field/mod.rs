@@ -198,7 +198,8 @@ impl<const D: usize> FieldSolver<D> {
         // Prescribed values on reachable nodes that are not unknowns.
         let mut fixed = vec![0.0; layout.len];
         let mut fixed_nodes = 0;
-        for i in layout.interior() {
+        // δ is finite only on reachable interior nodes (never in the padding).
+        for i in 0..layout.len {
             if dist[i].is_finite() && !mask[i] {
                 fixed[i] = if is_target[i] { 0.0 } else { boundary_value(i) };
                 fixed_nodes += 1;
@@ -219,8 +220,7 @@ impl<const D: usize> FieldSolver<D> {
         let guard = self.params.geodesic_guard_deg.map(f64::to_radians);
         let direction = gradient::directions(layout, &phi, &dist, &is_target, guard);
         let t3 = Instant::now();
-        let unreachable_nodes =
-            grid.free_nodes() - layout.interior().filter(|&i| dist[i].is_finite()).count();
+        let unreachable_nodes = grid.free_nodes() - dist.iter().filter(|d| d.is_finite()).count();
         let stats = FieldStats {
             nodes: grid.nodes(),
             free_nodes: grid.free_nodes(),
