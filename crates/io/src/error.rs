@@ -142,6 +142,22 @@ pub enum IoError {
         reason: String,
     },
 
+    /// The input of [`write_swarm_gif`](crate::write_swarm_gif) is inconsistent.
+    #[error("cannot write animation '{}': {reason}", path.display())]
+    Animation {
+        /// The GIF file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+
+    /// The input of [`render_reach_plot`](crate::render_reach_plot) is inconsistent.
+    #[error("cannot draw plot: {reason}")]
+    Plot {
+        /// What is wrong.
+        reason: String,
+    },
+
     /// A scenario file's extension is neither `.json` nor `.toml`.
     #[error(
         "cannot read scenario '{}': unsupported extension (accepted: .json, .toml)",

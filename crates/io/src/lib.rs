@@ -5,6 +5,8 @@
 //! * [`write_npy_f64`] / [`read_npy_f64`] store `f64` arrays as NumPy `.npy` files.
 //! * [`render_field`] draws a governing field (colormap of φ, isocurves, direction
 //!   arrows, target, colour bar) into an [`image::RgbImage`]; [`save_png`] writes it.
+//! * [`load_scenario`] / [`parse_scenario`] read a scenario file (JSON interchange format
+//!   or TOML) into a validated [`Scenario`]; the formats are documented in [`scenario`].
 //!
 //! All fallible functions return [`IoError`], whose messages name the file involved.
 //!
@@ -24,11 +26,15 @@ mod error;
 mod map;
 mod npy;
 mod render;
+pub mod scenario;
 
 pub use error::IoError;
 pub use map::{LoadOptions, MapImage, load_map, parse_csv_map};
 pub use npy::{read_npy_f64, write_npy_f64};
 pub use render::{
-    COLORBAR_WIDTH, FieldView, OBSTACLE_COLOUR, RenderOptions, Segment, UNREACHABLE_COLOUR,
-    colormap, isocurve_segments, render_field, save_png,
+    ACTIVE_COLOUR, ARRIVED_COLOUR, AnimationOptions, BACKGROUND_COLOURS, COLORBAR_WIDTH, FieldView,
+    LEFT_COLOUR, OBSTACLE_COLOUR, ROBOT_OUTLINE_COLOUR, RenderOptions, RobotMark, SERIES_COLOURS,
+    STUCK_COLOUR, Segment, Series, SwarmFrame, UNREACHABLE_COLOUR, colormap, font,
+    isocurve_segments, render_field, render_reach_plot, save_png, write_swarm_gif,
 };
+pub use scenario::{Scenario, ScenarioFormat, Spawn, load_scenario, parse_scenario};

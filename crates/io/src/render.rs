@@ -3,7 +3,10 @@
 
 mod colormap;
 mod draw;
+pub mod font;
 mod isocurve;
+mod plot;
+mod swarm;
 
 use std::path::Path;
 
@@ -11,6 +14,11 @@ use image::{Rgb, RgbImage};
 
 pub use colormap::colormap;
 pub use isocurve::{Segment, isocurve_segments};
+pub use plot::{SERIES_COLOURS, Series, render_reach_plot};
+pub use swarm::{
+    ACTIVE_COLOUR, ARRIVED_COLOUR, AnimationOptions, BACKGROUND_COLOURS, LEFT_COLOUR,
+    ROBOT_OUTLINE_COLOUR, RobotMark, STUCK_COLOUR, SwarmFrame, write_swarm_gif,
+};
 
 use crate::IoError;
 use draw::Layer;

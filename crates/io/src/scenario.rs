@@ -309,12 +309,17 @@ pub fn parse_scenario(
     build(root, format, &cx)
 }
 
-fn build(mut root: Map<String, Value>, format: ScenarioFormat, cx: &Cx) -> Result<Scenario, IoError> {
+fn build(
+    mut root: Map<String, Value>,
+    format: ScenarioFormat,
+    cx: &Cx,
+) -> Result<Scenario, IoError> {
     for key in root.keys() {
-        if COMMON_KEYS.contains(&key.as_str()) {
+        let toml_only = TOML_KEYS.contains(&key.as_str());
+        if COMMON_KEYS.contains(&key.as_str()) || (toml_only && format == ScenarioFormat::Toml) {
             continue;
         }
-        let reason = if TOML_KEYS.contains(&key.as_str()) {
+        let reason = if toml_only {
             format!(
                 "not accepted in a {} scenario (only in TOML scenarios)",
                 format.label()
@@ -332,10 +337,10 @@ fn build(mut root: Map<String, Value>, format: ScenarioFormat, cx: &Cx) -> Resul
 
     let name = match take("name") {
         Some(v) => cx.non_empty_string("name", &v)?,
-        None => cx
-            .path
-            .file_stem()
-            .map_or_else(|| "scenario".to_string(), |s| s.to_string_lossy().into_owned()),
+        None => cx.path.file_stem().map_or_else(
+            || "scenario".to_string(),
+            |s| s.to_string_lossy().into_owned(),
+        ),
     };
     let map_name = cx.non_empty_string("map", &cx.required("map", take("map"))?)?;
     let map = match cx.path.parent() {
@@ -345,7 +350,8 @@ fn build(mut root: Map<String, Value>, format: ScenarioFormat, cx: &Cx) -> Resul
     let threshold = match take("threshold") {
         Some(v) => {
             let t = cx.integer("threshold", &v)?;
-            u8::try_from(t).map_err(|_| cx.err("threshold", format!("must be 0 to 255, found {t}")))?
+            u8::try_from(t)
+                .map_err(|_| cx.err("threshold", format!("must be 0 to 255, found {t}")))?
         }
         None => 128,
     };
@@ -366,7 +372,11 @@ fn build(mut root: Map<String, Value>, format: ScenarioFormat, cx: &Cx) -> Resul
         .map(|v| cx.positive("speed", &v))
         .transpose()?
         .unwrap_or(1.0);
-    let max_steps = cx.count_at_least("max_steps", &cx.required("max_steps", take("max_steps"))?, 1)?;
+    let max_steps = cx.count_at_least(
+        "max_steps",
+        &cx.required("max_steps", take("max_steps"))?,
+        1,
+    )?;
     let noise = take("noise")
         .map(|v| cx.non_negative("noise", &v))
         .transpose()?
@@ -439,12 +449,10 @@ fn parse_spawn(cx: &Cx, value: Value) -> Result<Spawn, IoError> {
         ));
     }
     let mut take = |key: &str| spawn.remove(key).filter(|v| !v.is_null());
-    let (points, regions, count, seed) = (take("points"), take("regions"), take("count"), take("seed"));
+    let (points, regions, count, seed) =
+        (take("points"), take("regions"), take("count"), take("seed"));
     match (points, regions) {
-        (Some(_), Some(_)) => Err(cx.err(
-            "spawn",
-            "give either `points` or `regions`, not both",
-        )),
+        (Some(_), Some(_)) => Err(cx.err("spawn", "give either `points` or `regions`, not both")),
         (None, None) => Err(cx.err(
             "spawn",
             "needs `points` (explicit robots) or `regions` with `count`",
