@@ -26,6 +26,13 @@ pub enum Command {
     /// Compute the governing field of a map and write φ, δ, the directions and a picture.
     #[command(long_about = FIELD_HELP)]
     Field(FieldArgs),
+    /// Simulate a scenario under one or all policies; write plan, report and pictures.
+    Run(RunArgs),
+    /// Apply a saved plan open loop to a scenario (optionally with noise).
+    Replay(ReplayArgs),
+    /// Closed-loop control over stdin/stdout, one JSON object per line.
+    #[command(long_about = CONTROL_HELP)]
+    Control(ControlArgs),
     /// Run the built-in demo (no input files needed) and write its pictures.
     Demo(DemoArgs),
     /// Time the field computation on generated maps and print a table.
@@ -53,6 +60,168 @@ Written into --out DIR (created if needed; existing files are kept unless --forc
 
 Example:
   swarmsteer field maze.png --target 35,160 --target-radius 5 --out out/ --json";
+
+const CONTROL_HELP: &str = "Closed-loop steering for a rig with camera tracking, or a simulator in
+another language.
+
+Reads one JSON object per line on stdin:
+  {\"positions\": [[x, y], ...]}                   the robots' current positions (pixels)
+  {\"positions\": [...], \"target\": [x, y]}        also moves the target (field re-solved)
+and answers each with one line on stdout (flushed):
+  {\"step\": n, \"angle_rad\": a, \"ux\": u, \"uy\": v}
+A malformed line is answered with {\"error\": \"...\"} and the loop goes on.
+
+Python:
+  import json, subprocess
+  p = subprocess.Popen([\"swarmsteer\", \"control\", \"--map\", \"channel.png\",
+                        \"--target\", \"35,255\", \"--target-radius\", \"10\"],
+                       stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+  p.stdin.write(json.dumps({\"positions\": [[40, 45], [60, 50]]}) + \"\\n\"); p.stdin.flush()
+  print(json.loads(p.stdout.readline()))   # {'step': 0, 'angle_rad': ..., 'ux': ..., 'uy': ...}";
+
+/// Arrival at the target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ArrivalArg {
+    /// Arrived robots stay and are counted.
+    Absorb,
+    /// Robots keep moving and may leave the target again.
+    Continue,
+}
+
+/// Settings of a run that the command line may override.
+#[derive(Debug, Clone, Args)]
+pub struct SimOverrides {
+    /// Gaussian noise σ per step, pixels [default: the scenario's].
+    #[arg(long, value_name = "SIGMA", allow_hyphen_values = true)]
+    pub noise: Option<f64>,
+    /// Seed of the noise and the policies [default: the scenario's].
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Arrival mode [default: the scenario's, else absorb].
+    #[arg(long, value_enum)]
+    pub arrival: Option<ArrivalArg>,
+    /// The actuator can only produce N evenly spaced directions (angles k·2π/N).
+    #[arg(long, value_name = "N")]
+    pub directions: Option<usize>,
+    /// Step limit [default: the scenario's].
+    #[arg(long, value_name = "N")]
+    pub max_steps: Option<usize>,
+}
+
+/// `swarmsteer run`.
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    /// Scenario file (.json interchange format or .toml).
+    #[arg(value_name = "SCENARIO")]
+    pub scenario: PathBuf,
+    /// Policy: lookahead (default), mean-shift, average, farthest, or all.
+    #[arg(long, value_name = "NAME")]
+    pub policy: Option<String>,
+    /// Output folder for plan.csv, report.json, reach.png, swarm.gif (one subfolder
+    /// per policy with --policy all). Without it nothing is written.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+    /// Do not write swarm.gif.
+    #[arg(long)]
+    pub no_gif: bool,
+    /// Print the report(s) as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Overrides.
+    #[command(flatten)]
+    pub sim: SimOverrides,
+}
+
+/// `swarmsteer replay`.
+#[derive(Debug, Clone, Args)]
+pub struct ReplayArgs {
+    /// Scenario file.
+    #[arg(value_name = "SCENARIO")]
+    pub scenario: PathBuf,
+    /// Plan to apply (plan.csv from `run`: step,angle_rad,ux,uy).
+    #[arg(value_name = "PLAN")]
+    pub plan: PathBuf,
+    /// Output folder for report.json, reach.png, swarm.gif.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+    /// Do not write swarm.gif.
+    #[arg(long)]
+    pub no_gif: bool,
+    /// Print the report as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Overrides.
+    #[command(flatten)]
+    pub sim: SimOverrides,
+}
+
+/// The field options shared by `field` and `control`.
+#[derive(Debug, Clone, Args)]
+pub struct FieldOptions {
+    /// Target position in pixels, `X,Y` (x = column, y = row).
+    #[arg(long, value_name = "X,Y", allow_hyphen_values = true)]
+    pub target: Point,
+    /// Target radius in pixels: every free pixel within it has φ = 0 (0 = one pixel).
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "R",
+        allow_hyphen_values = true
+    )]
+    pub target_radius: f64,
+    /// Interior equation.
+    #[arg(long, value_enum, default_value_t = PdeArg::Biharmonic)]
+    pub pde: PdeArg,
+    /// Boundary values.
+    #[arg(long, value_enum, default_value_t = BoundaryArg::Distance)]
+    pub boundary: BoundaryArg,
+    /// Linear solver.
+    #[arg(long, value_enum, default_value_t = SolverArg::Multigrid)]
+    pub solver: SolverArg,
+    /// Relative residual at which the iterative solver stops [default: 1e-9
+    /// harmonic, 1e-10 biharmonic].
+    #[arg(long, value_name = "T", allow_hyphen_values = true)]
+    pub tolerance: Option<f64>,
+    /// Remedy for dead ends (not in the paper): limit the angle between the field
+    /// and the geodesic descent direction to DEG degrees (0–90; 45 recommended).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub geodesic_guard: Option<f64>,
+    /// How to read the map.
+    #[command(flatten)]
+    pub map_args: MapArgs,
+}
+
+/// `swarmsteer control`.
+#[derive(Debug, Clone, Args)]
+pub struct ControlArgs {
+    /// The map: an image or a CSV grid.
+    #[arg(long, value_name = "MAP")]
+    pub map: PathBuf,
+    /// The field.
+    #[command(flatten)]
+    pub field: FieldOptions,
+    /// Policy: lookahead, mean-shift, average or farthest.
+    #[arg(long, default_value = "lookahead", value_name = "NAME")]
+    pub policy: String,
+    /// Distance the robots move per step, pixels (used by the look-ahead).
+    #[arg(long, default_value_t = 1.0, value_name = "PX")]
+    pub speed: f64,
+    /// Arrival mode: absorbed robots no longer take part.
+    #[arg(long, value_enum, default_value_t = ArrivalArg::Absorb)]
+    pub arrival: ArrivalArg,
+    /// The actuator can only produce N evenly spaced directions.
+    #[arg(long, value_name = "N")]
+    pub directions: Option<usize>,
+    /// Seed of the policies' randomness.
+    #[arg(long, default_value_t = 0, value_name = "S")]
+    pub seed: u64,
+}
 
 /// A target position `X,Y`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -126,41 +295,13 @@ pub struct FieldArgs {
     /// The map: an image or a CSV grid.
     #[arg(value_name = "MAP")]
     pub map: PathBuf,
-    /// Target position in pixels, `X,Y` (x = column, y = row).
-    #[arg(long, value_name = "X,Y", allow_hyphen_values = true)]
-    pub target: Point,
-    /// Target radius in pixels: every free pixel within it has φ = 0 (0 = one pixel).
-    #[arg(
-        long,
-        default_value_t = 0.0,
-        value_name = "R",
-        allow_hyphen_values = true
-    )]
-    pub target_radius: f64,
-    /// Interior equation.
-    #[arg(long, value_enum, default_value_t = PdeArg::Biharmonic)]
-    pub pde: PdeArg,
-    /// Boundary values.
-    #[arg(long, value_enum, default_value_t = BoundaryArg::Distance)]
-    pub boundary: BoundaryArg,
-    /// Linear solver.
-    #[arg(long, value_enum, default_value_t = SolverArg::Multigrid)]
-    pub solver: SolverArg,
-    /// Relative residual at which the iterative solver stops [default: 1e-8
-    /// harmonic, 1e-10 biharmonic].
-    #[arg(long, value_name = "T", allow_hyphen_values = true)]
-    pub tolerance: Option<f64>,
-    /// Remedy for dead ends (not in the paper): limit the angle between the field
-    /// and the geodesic descent direction to DEG degrees (0–90).
-    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
-    pub geodesic_guard: Option<f64>,
+    /// The field.
+    #[command(flatten)]
+    pub field: FieldOptions,
     /// Also trace streamlines from every N-th pixel (per axis) and report the fraction
     /// that reaches the target.
     #[arg(long, value_name = "N")]
     pub streamlines: Option<usize>,
-    /// How to read the map.
-    #[command(flatten)]
-    pub map_args: MapArgs,
     /// Output folder (created if missing).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,

@@ -6,6 +6,7 @@ pub mod bench;
 pub mod cli;
 pub mod commands;
 pub mod output;
+pub mod scenario;
 
 /// Run a parsed command line.
 ///
@@ -14,6 +15,9 @@ pub mod output;
 pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
     match cli.command {
         cli::Command::Field(a) => commands::field::run(&a),
+        cli::Command::Run(a) => commands::run::run(&a),
+        cli::Command::Replay(a) => commands::run::replay(&a),
+        cli::Command::Control(a) => commands::control::run(&a),
         cli::Command::Demo(a) => commands::demo::run(&a),
         cli::Command::Bench(a) => commands::bench::run(&a),
     }

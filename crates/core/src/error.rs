@@ -59,6 +59,35 @@ pub enum CoreError {
         /// What is allowed.
         reason: &'static str,
     },
+    /// No policy has this name.
+    #[error("unknown policy '{name}' (known: lookahead, mean-shift, average, farthest)")]
+    UnknownPolicy {
+        /// The name given.
+        name: String,
+    },
+    /// A robot starts outside the free space.
+    #[error(
+        "robot {index} at ({x}, {y}) is not in free space (inside an obstacle or outside the map)"
+    )]
+    RobotInObstacle {
+        /// Robot index (0-based, in the order given).
+        index: usize,
+        /// x.
+        x: f64,
+        /// y (0 in 1-D).
+        y: f64,
+    },
+    /// There are no robots.
+    #[error("the swarm has no robots")]
+    NoRobots,
+    /// A spawn region has no free position connected to the target.
+    #[error("spawn region {index} {region:?} holds no free position connected to the target")]
+    EmptyRegion {
+        /// Region index.
+        index: usize,
+        /// The region [x0, y0, x1, y1].
+        region: Vec<f64>,
+    },
     /// A linear solver failed.
     #[error("the {solver} solver failed: {reason}")]
     SolverFailed {

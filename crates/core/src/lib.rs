@@ -37,7 +37,9 @@ pub mod field;
 pub mod grid;
 pub mod layout;
 pub mod maps;
+pub mod sim;
 pub mod solver;
+pub mod steer;
 pub mod target;
 
 pub use error::CoreError;

@@ -13,7 +13,7 @@ use swarmsteer_io::{
     FieldView, LoadOptions, RenderOptions, load_map, render_field, save_png, write_npy_f64,
 };
 
-use crate::cli::{BoundaryArg, FieldArgs, MapArgs, PdeArg, SolverArg};
+use crate::cli::{BoundaryArg, FieldArgs, FieldOptions, MapArgs, PdeArg, SolverArg};
 use crate::output::OutputDir;
 
 /// Files written by `field`.
@@ -122,7 +122,7 @@ pub fn read_map(path: &Path, args: &MapArgs) -> Result<Grid2> {
 }
 
 /// The field parameters given on the command line.
-pub fn params(args: &FieldArgs) -> FieldParams {
+pub fn params(args: &FieldOptions) -> FieldParams {
     FieldParams {
         pde: match args.pde {
             PdeArg::Harmonic => Pde::Harmonic,
@@ -254,7 +254,8 @@ pub fn compute(
 }
 
 /// Run `swarmsteer field`.
-pub fn run(args: &FieldArgs) -> Result<()> {
+pub fn run(all: &FieldArgs) -> Result<()> {
+    let args = &all.field;
     let t0 = Instant::now();
     let target = Target {
         position: args.target.0,
@@ -269,28 +270,28 @@ pub fn run(args: &FieldArgs) -> Result<()> {
             args.target_radius
         );
     }
-    if args.streamlines == Some(0) {
+    if all.streamlines == Some(0) {
         anyhow::bail!("--streamlines must be at least 1");
     }
-    let grid = read_map(&args.map, &args.map_args)?;
+    let grid = read_map(&all.map, &args.map_args)?;
     let load_s = t0.elapsed().as_secs_f64();
     // Fail on a bad target before creating any output.
     target
         .nodes(&grid)
-        .map_err(|e| anyhow::anyhow!("map '{}': {e}", args.map.display()))?;
-    let out = OutputDir::prepare(&args.out, &FIELD_FILES, args.force)?;
+        .map_err(|e| anyhow::anyhow!("map '{}': {e}", all.map.display()))?;
+    let out = OutputDir::prepare(&all.out, &FIELD_FILES, all.force)?;
     let render = RenderOptions {
-        scale: args.scale,
-        isocurves: args.isocurves,
+        scale: all.scale,
+        isocurves: all.isocurves,
         arrow_spacing: None,
     };
-    let name = args.map.display().to_string();
+    let name = all.map.display().to_string();
     let (_, report) = compute(
         &name,
         grid,
         target,
         params,
-        args.streamlines,
+        all.streamlines,
         args.map_args.pixel_size,
         &out,
         &render,
@@ -302,7 +303,7 @@ pub fn run(args: &FieldArgs) -> Result<()> {
             report.unreachable_nodes
         );
     }
-    if args.json {
+    if all.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         print_summary(&report);

@@ -1,5 +1,7 @@
 //! One module per subcommand.
 
 pub mod bench;
+pub mod control;
 pub mod demo;
 pub mod field;
+pub mod run;

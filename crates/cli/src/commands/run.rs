@@ -1,0 +1,509 @@
+//! `swarmsteer run` and `swarmsteer replay`: simulate a scenario under a policy or a
+//! saved plan, and write the plan, the report and the pictures.
+
+use std::io::Write as _;
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow, bail};
+use serde::Serialize;
+use swarmsteer_core::sim::{
+    Arrival, Driver, RobotState, RunOutcome, SimParams, StepRecord, Swarm, simulate,
+};
+use swarmsteer_core::steer::PolicySpec;
+use swarmsteer_io::{
+    AnimationOptions, RenderOptions, RobotMark, Series, SwarmFrame, render_field,
+    render_reach_plot, save_png, write_swarm_gif,
+};
+
+use crate::cli::{ArrivalArg, ReplayArgs, RunArgs, SimOverrides};
+use crate::output::OutputDir;
+use crate::scenario::{Prepared, prepare};
+
+/// The report of one run (`report.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    /// Scenario name.
+    pub scenario: String,
+    /// Policy name, or "replay".
+    pub policy: String,
+    /// Robots connected to the target.
+    pub agents: usize,
+    /// Robots not connected to the target (left out).
+    pub unreachable: usize,
+    /// Robots at the target at the end.
+    pub reached: usize,
+    /// `reached / agents`.
+    pub reached_fraction: f64,
+    /// Steps taken.
+    pub steps: usize,
+    /// Steps until half of the agents had arrived (null: never).
+    pub steps_to_50: Option<usize>,
+    /// Steps until 90 % had arrived.
+    pub steps_to_90: Option<usize>,
+    /// Steps until all had arrived.
+    pub steps_to_100: Option<usize>,
+    /// Simulated time, `steps · dt` seconds.
+    pub duration_s: f64,
+    /// Wall-clock seconds of the simulation.
+    pub wall_time_s: f64,
+    /// Wall-clock milliseconds per step.
+    pub per_step_ms: f64,
+    /// Noise σ, pixels per step.
+    pub noise: f64,
+    /// Seed.
+    pub seed: u64,
+    /// Arrival mode.
+    pub arrival: Arrival,
+    /// Actuator directions, if limited.
+    pub directions: Option<usize>,
+}
+
+/// Apply command-line overrides to the scenario's settings.
+pub fn apply_overrides(sim: &mut SimParams, o: &SimOverrides) -> Result<()> {
+    if let Some(n) = o.noise {
+        sim.noise = n;
+    }
+    if let Some(s) = o.seed {
+        sim.seed = s;
+    }
+    if let Some(a) = o.arrival {
+        sim.arrival = match a {
+            ArrivalArg::Absorb => Arrival::Absorb,
+            ArrivalArg::Continue => Arrival::Continue,
+        };
+    }
+    if let Some(d) = o.directions {
+        sim.directions = Some(d);
+    }
+    if let Some(m) = o.max_steps {
+        sim.max_steps = m;
+    }
+    sim.validate()?;
+    Ok(())
+}
+
+/// The outcome of one simulated run with its animation frames.
+pub struct Simulated {
+    /// Steps and counts.
+    pub outcome: RunOutcome<2>,
+    /// Animation frames.
+    pub frames: Vec<SwarmFrame>,
+    /// Report.
+    pub report: RunReport,
+}
+
+fn mark(s: RobotState) -> RobotMark {
+    match s {
+        RobotState::Active => RobotMark::Active,
+        RobotState::Arrived => RobotMark::Arrived,
+        RobotState::Unreachable => RobotMark::Left,
+    }
+}
+
+fn frame(step: usize, swarm: &Swarm<2>, direction: Option<[f64; 2]>) -> SwarmFrame {
+    SwarmFrame {
+        step,
+        positions: swarm.positions.clone(),
+        marks: swarm.states.iter().map(|&s| mark(s)).collect(),
+        direction,
+    }
+}
+
+/// Simulate `prep` with `policy` (or the fixed `plan`), recording up to
+/// `max_frames` frames; a progress bar on stderr when it is a terminal.
+pub fn simulate_run(
+    prep: &Prepared,
+    sim: &SimParams,
+    policy: Option<&PolicySpec>,
+    plan: Option<&[[f64; 2]]>,
+    max_frames: usize,
+) -> Result<Simulated> {
+    let mut swarm = Swarm::new(&prep.field, prep.start.clone())?;
+    let stride = (sim.max_steps / max_frames.max(1)).max(1);
+    let mut frames = vec![frame(0, &swarm, None)];
+    let label = policy.map_or("replay", |p| p.name());
+    let bar = indicatif::ProgressBar::new(sim.max_steps as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{prefix:>11} [{bar:30}] {pos}/{len} steps {msg}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(label.to_string());
+    let agents = swarm.agents().max(1);
+    let mut observe = |step: usize, s: &Swarm<2>, u: [f64; 2]| {
+        if (step + 1) % stride == 0 {
+            frames.push(frame(step + 1, s, Some(u)));
+        }
+        if step % 16 == 0 {
+            bar.set_position(step as u64);
+            let arrived = s
+                .states
+                .iter()
+                .filter(|x| **x == RobotState::Arrived)
+                .count();
+            bar.set_message(format!(
+                "{:.0} % arrived",
+                100.0 * arrived as f64 / agents as f64
+            ));
+        }
+    };
+    let outcome = match (policy, plan) {
+        (Some(spec), _) => {
+            let mut p = spec.build::<2>()?;
+            simulate(
+                &prep.field,
+                &mut swarm,
+                Driver::Policy(p.as_mut()),
+                sim,
+                &mut observe,
+            )?
+        }
+        (None, Some(plan)) => simulate(
+            &prep.field,
+            &mut swarm,
+            Driver::Plan(plan),
+            sim,
+            &mut observe,
+        )?,
+        (None, None) => bail!("nothing drives the run"),
+    };
+    bar.finish_and_clear();
+    let last = outcome.steps.len();
+    if frames.last().is_some_and(|f| f.step != last) {
+        frames.push(frame(
+            last,
+            &swarm,
+            outcome.steps.last().map(|s| s.direction),
+        ));
+    }
+    let steps = outcome.steps.len();
+    let report = RunReport {
+        scenario: prep.name.clone(),
+        policy: label.to_string(),
+        agents: outcome.agents,
+        unreachable: swarm.unreachable(),
+        reached: outcome.reached,
+        reached_fraction: if outcome.agents > 0 {
+            outcome.reached as f64 / outcome.agents as f64
+        } else {
+            0.0
+        },
+        steps,
+        steps_to_50: outcome.steps_to(0.5),
+        steps_to_90: outcome.steps_to(0.9),
+        steps_to_100: outcome.steps_to(1.0),
+        duration_s: steps as f64 * prep.dt,
+        wall_time_s: outcome.wall_time_s,
+        per_step_ms: if steps > 0 {
+            1000.0 * outcome.wall_time_s / steps as f64
+        } else {
+            0.0
+        },
+        noise: sim.noise,
+        seed: sim.seed,
+        arrival: sim.arrival,
+        directions: sim.directions,
+    };
+    Ok(Simulated {
+        outcome,
+        frames,
+        report,
+    })
+}
+
+/// Write `plan.csv`: `step,angle_rad,ux,uy`.
+pub fn write_plan(path: &Path, steps: &[StepRecord<2>]) -> Result<()> {
+    let mut out = std::io::BufWriter::new(
+        std::fs::File::create(path)
+            .with_context(|| format!("cannot create '{}'", path.display()))?,
+    );
+    writeln!(out, "step,angle_rad,ux,uy")?;
+    for (i, s) in steps.iter().enumerate() {
+        let [ux, uy] = s.direction;
+        writeln!(out, "{i},{},{ux},{uy}", uy.atan2(ux))?;
+    }
+    out.flush()?;
+    Ok(())
+}
+
+/// Read a plan written by [`write_plan`] (the `ux,uy` columns; a zero vector means
+/// no field at that step).
+pub fn read_plan(path: &Path) -> Result<Vec<[f64; 2]>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read plan '{}'", path.display()))?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    match lines.next() {
+        Some((_, h)) if h.trim() == "step,angle_rad,ux,uy" => {}
+        _ => bail!(
+            "plan '{}': the first line must be the header 'step,angle_rad,ux,uy'",
+            path.display()
+        ),
+    }
+    let mut plan = Vec::new();
+    for (n, line) in lines {
+        let cols: Vec<&str> = line.split(',').map(str::trim).collect();
+        if cols.len() != 4 {
+            bail!(
+                "plan '{}' line {}: expected 4 columns, found {}",
+                path.display(),
+                n + 1,
+                cols.len()
+            );
+        }
+        let num = |i: usize, what: &str| -> Result<f64> {
+            cols[i]
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    anyhow!(
+                        "plan '{}' line {}: {what} '{}' is not a finite number",
+                        path.display(),
+                        n + 1,
+                        cols[i]
+                    )
+                })
+        };
+        let (ux, uy) = (num(2, "ux")?, num(3, "uy")?);
+        let norm = ux.hypot(uy);
+        if norm > 1.0 + 1e-6 {
+            bail!(
+                "plan '{}' line {}: direction ({ux}, {uy}) is longer than a unit vector",
+                path.display(),
+                n + 1
+            );
+        }
+        plan.push([ux, uy]);
+    }
+    if plan.is_empty() {
+        bail!("plan '{}' has no steps", path.display());
+    }
+    Ok(plan)
+}
+
+/// Files of one run.
+pub const RUN_FILES: [&str; 3] = ["plan.csv", "report.json", "swarm.gif"];
+
+/// Write a run's plan, report and animation into `out`.
+pub fn write_run(prep: &Prepared, run: &Simulated, out: &OutputDir, gif: bool) -> Result<()> {
+    write_plan(&out.file("plan.csv"), &run.outcome.steps)?;
+    std::fs::write(
+        out.file("report.json"),
+        serde_json::to_string_pretty(&run.report)? + "\n",
+    )?;
+    if gif {
+        write_gif(prep, run, &out.file("swarm.gif"))?;
+    }
+    Ok(())
+}
+
+/// Write the animation of a run over the field picture.
+pub fn write_gif(prep: &Prepared, run: &Simulated, path: &Path) -> Result<()> {
+    let [w, h] = prep.field.grid().shape();
+    let phi = prep.field.phi_array();
+    let dir = prep.field.direction_array();
+    let free = prep
+        .field
+        .grid()
+        .layout()
+        .unpad_array(prep.field.grid().free_padded());
+    let render = RenderOptions::default();
+    let view = swarmsteer_io::FieldView {
+        width: w,
+        height: h,
+        free: &free,
+        phi: &phi,
+        direction: &dir,
+        target: prep.field.target().position,
+        target_radius: prep.field.target().radius,
+    };
+    let bg = render_field(&view, &render)?;
+    write_swarm_gif(
+        path,
+        &bg,
+        w,
+        h,
+        render.scale_for(w, h),
+        &run.frames,
+        &AnimationOptions::default(),
+    )?;
+    Ok(())
+}
+
+/// Draw the reached-fraction curves of `runs`.
+pub fn write_reach_plot(path: &Path, title: &str, runs: &[&Simulated]) -> Result<()> {
+    let series: Vec<Series> = runs
+        .iter()
+        .map(|r| {
+            let mut values = vec![0.0];
+            values.extend(r.outcome.reached_fraction());
+            Series {
+                label: r.report.policy.clone(),
+                values,
+                band: None,
+            }
+        })
+        .collect();
+    let img = render_reach_plot(title, "step", &series, 900, 520)?;
+    save_png(path, &img)?;
+    Ok(())
+}
+
+fn print_table(reports: &[RunReport]) {
+    println!(
+        "| scenario | policy | reached | steps to 50 % | steps to 90 % | steps to 100 % | ms/step |"
+    );
+    println!("|---|---|---:|---:|---:|---:|---:|");
+    let opt = |v: Option<usize>| v.map_or("never".to_string(), |s| s.to_string());
+    for r in reports {
+        println!(
+            "| {} | {} | {}/{} ({:.1} %) | {} | {} | {} | {:.3} |",
+            r.scenario,
+            r.policy,
+            r.reached,
+            r.agents,
+            100.0 * r.reached_fraction,
+            opt(r.steps_to_50),
+            opt(r.steps_to_90),
+            opt(r.steps_to_100),
+            r.per_step_ms
+        );
+    }
+}
+
+/// Run `swarmsteer run`.
+pub fn run(args: &RunArgs) -> Result<()> {
+    let mut prep = prepare(&args.scenario)?;
+    apply_overrides(&mut prep.sim, &args.sim)?;
+    let policies: Vec<PolicySpec> = match args.policy.as_deref() {
+        None => vec![prep.policy.clone()],
+        Some("all") => PolicySpec::NAMES
+            .iter()
+            .map(|n| {
+                if *n == prep.policy.name() {
+                    Ok(prep.policy.clone())
+                } else {
+                    PolicySpec::from_name(n)
+                }
+            })
+            .collect::<Result<_, _>>()?,
+        Some(name) => vec![if name == prep.policy.name() {
+            prep.policy.clone()
+        } else {
+            PolicySpec::from_name(name)?
+        }],
+    };
+    let gif = prep.output.gif && !args.no_gif;
+    let several = policies.len() > 1;
+    // Check the output folders before the (possibly long) runs.
+    let outs: Option<Vec<OutputDir>> = match &args.out {
+        None => None,
+        Some(dir) => {
+            let mut v = Vec::new();
+            for p in &policies {
+                let d = if several {
+                    dir.join(p.name())
+                } else {
+                    dir.clone()
+                };
+                v.push(OutputDir::prepare(&d, &RUN_FILES, args.force)?);
+            }
+            OutputDir::prepare(dir, &["reach.png"], args.force)?;
+            Some(v)
+        }
+    };
+    let mut runs = Vec::new();
+    for p in &policies {
+        runs.push(simulate_run(
+            &prep,
+            &prep.sim,
+            Some(p),
+            None,
+            prep.output.frames,
+        )?);
+    }
+    if let (Some(outs), Some(dir)) = (&outs, &args.out) {
+        for (r, o) in runs.iter().zip(outs) {
+            write_run(&prep, r, o, gif)?;
+        }
+        let refs: Vec<&Simulated> = runs.iter().collect();
+        write_reach_plot(
+            &dir.join("reach.png"),
+            &format!("{}: robots at the target", prep.name),
+            &refs,
+        )?;
+    }
+    let reports: Vec<RunReport> = runs.into_iter().map(|r| r.report).collect();
+    warn_unreachable(&reports);
+    if args.json {
+        let v = if several {
+            serde_json::to_value(&reports)?
+        } else {
+            serde_json::to_value(&reports[0])?
+        };
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        print_table(&reports);
+        if let Some(dir) = &args.out {
+            println!(
+                "wrote plans, reports{} and reach.png to {}",
+                if gif { ", animations" } else { "" },
+                dir.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+fn warn_unreachable(reports: &[RunReport]) {
+    if let Some(r) = reports.first().filter(|r| r.unreachable > 0) {
+        eprintln!(
+            "warning: {} robots are not connected to the target and were left out",
+            r.unreachable
+        );
+    }
+}
+
+/// Run `swarmsteer replay`.
+pub fn replay(args: &ReplayArgs) -> Result<()> {
+    let mut prep = prepare(&args.scenario)?;
+    apply_overrides(&mut prep.sim, &args.sim)?;
+    let plan = read_plan(&args.plan)?;
+    if args.sim.max_steps.is_none() {
+        prep.sim.max_steps = plan.len();
+    }
+    let gif = prep.output.gif && !args.no_gif;
+    let out = match &args.out {
+        Some(d) => Some(OutputDir::prepare(
+            d,
+            &["report.json", "swarm.gif", "reach.png"],
+            args.force,
+        )?),
+        None => None,
+    };
+    let run = simulate_run(&prep, &prep.sim, None, Some(&plan), prep.output.frames)?;
+    if let Some(out) = &out {
+        std::fs::write(
+            out.file("report.json"),
+            serde_json::to_string_pretty(&run.report)? + "\n",
+        )?;
+        if gif {
+            write_gif(&prep, &run, &out.file("swarm.gif"))?;
+        }
+        write_reach_plot(
+            &out.file("reach.png"),
+            &format!("{}: replayed plan", prep.name),
+            &[&run],
+        )?;
+    }
+    warn_unreachable(std::slice::from_ref(&run.report));
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&run.report)?);
+    } else {
+        print_table(std::slice::from_ref(&run.report));
+    }
+    Ok(())
+}

@@ -1,0 +1,149 @@
+//! From a scenario file to a field, a swarm and the simulation settings.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow, bail};
+use swarmsteer_core::sim::{Arrival, SimParams, Swarm, spawn_in_regions};
+use swarmsteer_core::steer::PolicySpec;
+use swarmsteer_core::{Field, FieldParams, FieldSolver, Grid2, Target};
+use swarmsteer_io::{LoadOptions, Spawn, load_map, load_scenario};
+
+/// Output options of a scenario's `[output]` section.
+#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OutputOptions {
+    /// Write `swarm.gif`.
+    pub gif: bool,
+    /// Most frames in the animation.
+    pub frames: usize,
+}
+
+impl Default for OutputOptions {
+    fn default() -> Self {
+        Self {
+            gif: true,
+            frames: 200,
+        }
+    }
+}
+
+/// A scenario ready to run.
+pub struct Prepared {
+    /// Scenario name.
+    pub name: String,
+    /// The governing field.
+    pub field: Field<2>,
+    /// The field's solver (kept for re-targeting).
+    pub solver: FieldSolver<2>,
+    /// Start positions.
+    pub start: Vec<[f64; 2]>,
+    /// Simulation settings.
+    pub sim: SimParams,
+    /// The scenario's policy (default: lookahead).
+    pub policy: PolicySpec,
+    /// Output options.
+    pub output: OutputOptions,
+    /// Pixel size, µm.
+    pub pixel_size_um: Option<f64>,
+    /// Seconds per step.
+    pub dt: f64,
+}
+
+/// Typed contents of a passthrough section, with the section named in errors.
+fn section<T: serde::de::DeserializeOwned + Default>(
+    file: &Path,
+    name: &str,
+    v: Option<serde_json::Value>,
+) -> Result<T> {
+    match v {
+        None => Ok(T::default()),
+        Some(v) => serde_json::from_value(v)
+            .map_err(|e| anyhow!("scenario '{}': section [{name}]: {e}", file.display())),
+    }
+}
+
+/// Load and prepare a scenario: map, field, robots.
+pub fn prepare(path: &Path) -> Result<Prepared> {
+    let sc = load_scenario(path)?;
+    let file = &sc.source;
+    let field_params: FieldParams = section(file, "field", sc.field)?;
+    field_params
+        .validate()
+        .map_err(|e| anyhow!("scenario '{}': section [field]: {e}", file.display()))?;
+    let policy: PolicySpec = match sc.policy {
+        None => PolicySpec::default(),
+        Some(v) => serde_json::from_value(v).map_err(|e| {
+            anyhow!(
+                "scenario '{}': section [policy]: {e} (name is one of {})",
+                file.display(),
+                PolicySpec::NAMES.join(", ")
+            )
+        })?,
+    };
+    policy
+        .build::<2>()
+        .map_err(|e| anyhow!("scenario '{}': section [policy]: {e}", file.display()))?;
+    let output: OutputOptions = section(file, "output", sc.output)?;
+    let map = load_map(
+        &sc.map,
+        &LoadOptions {
+            threshold: sc.threshold,
+            invert: sc.invert,
+        },
+    )?;
+    let grid = Grid2::new([map.width, map.height], &map.free)
+        .map_err(|e| anyhow!("map '{}': {e}", sc.map.display()))?;
+    let target = Target {
+        position: sc.target,
+        radius: sc.target_radius,
+    };
+    target
+        .nodes(&grid)
+        .map_err(|e| anyhow!("scenario '{}': key 'target': {e}", file.display()))?;
+    let solver = FieldSolver::new(grid, field_params)?;
+    let field = solver
+        .solve(&target)
+        .context("computing the governing field")?;
+    let start = match &sc.spawn {
+        Spawn::Points(points) => points.clone(),
+        Spawn::Regions {
+            regions,
+            count,
+            seed,
+        } => spawn_in_regions(&field, regions, *count, *seed)
+            .map_err(|e| anyhow!("scenario '{}': key 'spawn': {e}", file.display()))?,
+    };
+    // Robots must start in free space; say which one does not.
+    Swarm::new(&field, start.clone())
+        .map_err(|e| anyhow!("scenario '{}': spawn.points: {e}", file.display()))?;
+    let arrival = match sc.arrival.as_deref() {
+        None | Some("absorb") => Arrival::Absorb,
+        Some("continue") => Arrival::Continue,
+        Some(other) => bail!(
+            "scenario '{}': key 'arrival': unknown mode '{other}'",
+            file.display()
+        ),
+    };
+    let sim = SimParams {
+        speed: sc.speed,
+        noise: sc.noise,
+        seed: sc.seed,
+        max_steps: sc.max_steps,
+        arrival,
+        directions: sc.directions,
+        ..SimParams::default()
+    };
+    sim.validate()
+        .map_err(|e| anyhow!("scenario '{}': {e}", file.display()))?;
+    Ok(Prepared {
+        name: sc.name,
+        field,
+        solver,
+        start,
+        sim,
+        policy,
+        output,
+        pixel_size_um: sc.pixel_size_um,
+        dt: sc.dt,
+    })
+}

@@ -1,0 +1,413 @@
+//! Simulating the swarm under a sequence of common directions.
+//!
+//! Every step each robot that takes part moves by `speed` along the common unit
+//! direction, plus optional Gaussian noise (σ per axis per step, from a generator
+//! seeded by the run's seed, the step and the robot, so results do not depend on the
+//! thread count), sliding along walls ([`slide`]). A robot has arrived when it is
+//! within the target radius of the target (or its nearest node is a target node).
+
+mod motion;
+mod spawn;
+
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+pub use motion::slide;
+pub use spawn::spawn_in_regions;
+
+use crate::error::{CoreError, non_negative, positive};
+use crate::field::{Field, Sampling};
+use crate::steer::{Agent, Policy, StepContext, evenly_spaced, snap};
+
+/// What happens at the target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Arrival {
+    /// An arrived robot stays and is counted for good.
+    #[default]
+    Absorb,
+    /// Robots are not captured: they keep moving and may leave again; the reached
+    /// count is the number inside the target at each step.
+    Continue,
+}
+
+/// The state of one robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RobotState {
+    /// Still travelling (or, under `continue`, anywhere).
+    Active,
+    /// Arrived and absorbed.
+    Arrived,
+    /// Not connected to the target: reported and left out.
+    Unreachable,
+}
+
+/// Simulation settings; `Default`: speed 1 px/step, no noise, absorb, 4000 steps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimParams {
+    /// Distance moved per step, pixels.
+    pub speed: f64,
+    /// Gaussian noise σ per axis per step, pixels.
+    pub noise: f64,
+    /// Seed of the noise and of the policies' randomness.
+    pub seed: u64,
+    /// Step limit.
+    pub max_steps: usize,
+    /// Behaviour at the target.
+    pub arrival: Arrival,
+    /// The actuator can only produce this many evenly spaced directions (angles
+    /// k·2π/N); `None`: any direction. Planar maps only.
+    pub directions: Option<usize>,
+    /// How the field is sampled at the robots.
+    pub sampling: Sampling,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        Self {
+            speed: 1.0,
+            noise: 0.0,
+            seed: 0,
+            max_steps: 4000,
+            arrival: Arrival::Absorb,
+            directions: None,
+            sampling: Sampling::Bilinear,
+        }
+    }
+}
+
+impl SimParams {
+    /// Check every parameter.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidParameter`] naming the parameter.
+    pub fn validate(&self) -> Result<(), CoreError> {
+        positive("speed", self.speed)?;
+        non_negative("noise", self.noise)?;
+        if self.max_steps == 0 {
+            return Err(CoreError::InvalidParameter {
+                name: "max_steps",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        if let Some(n) = self.directions {
+            if n < 2 {
+                return Err(CoreError::InvalidParameter {
+                    name: "directions",
+                    value: n as f64,
+                    reason: "the actuator needs at least 2 directions",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A swarm on a field.
+#[derive(Debug, Clone)]
+pub struct Swarm<const D: usize> {
+    /// Positions (pixels).
+    pub positions: Vec<[f64; D]>,
+    /// States.
+    pub states: Vec<RobotState>,
+    /// Intrinsic distance from each robot's start (s_i⁰).
+    pub initial: Vec<f64>,
+}
+
+impl<const D: usize> Swarm<D> {
+    /// Place robots on `field`.
+    ///
+    /// # Errors
+    /// [`CoreError::NoRobots`], or [`CoreError::RobotInObstacle`] naming the first
+    /// robot outside free space. Robots in free space not connected to the target are
+    /// marked [`RobotState::Unreachable`].
+    pub fn new(field: &Field<D>, positions: Vec<[f64; D]>) -> Result<Self, CoreError> {
+        if positions.is_empty() {
+            return Err(CoreError::NoRobots);
+        }
+        let grid = field.grid();
+        let mut states = Vec::with_capacity(positions.len());
+        let mut initial = Vec::with_capacity(positions.len());
+        for (index, p) in positions.iter().enumerate() {
+            if !grid.point_is_free(*p) {
+                return Err(CoreError::RobotInObstacle {
+                    index,
+                    x: p[0],
+                    y: if D > 1 { p[1] } else { 0.0 },
+                });
+            }
+            match field.distance_at_point(*p) {
+                Some(d) => {
+                    states.push(RobotState::Active);
+                    initial.push(d);
+                }
+                None => {
+                    states.push(RobotState::Unreachable);
+                    initial.push(f64::INFINITY);
+                }
+            }
+        }
+        Ok(Self {
+            positions,
+            states,
+            initial,
+        })
+    }
+
+    /// Robots connected to the target.
+    pub fn agents(&self) -> usize {
+        self.states
+            .iter()
+            .filter(|s| **s != RobotState::Unreachable)
+            .count()
+    }
+
+    /// Robots not connected to the target.
+    pub fn unreachable(&self) -> usize {
+        self.states.len() - self.agents()
+    }
+}
+
+/// One step of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepRecord<const D: usize> {
+    /// The common direction applied at this step.
+    pub direction: [f64; D],
+    /// Robots arrived after the step.
+    pub reached: usize,
+}
+
+/// The outcome of a run.
+#[derive(Debug, Clone)]
+pub struct RunOutcome<const D: usize> {
+    /// Per step: direction and reached count.
+    pub steps: Vec<StepRecord<D>>,
+    /// Robots connected to the target.
+    pub agents: usize,
+    /// Robots arrived at the end.
+    pub reached: usize,
+    /// Wall-clock seconds of the whole run.
+    pub wall_time_s: f64,
+}
+
+impl<const D: usize> RunOutcome<D> {
+    /// The first step (1-based count of steps taken) after which at least
+    /// `fraction` of the agents had arrived, if ever.
+    pub fn steps_to(&self, fraction: f64) -> Option<usize> {
+        if self.agents == 0 {
+            return None;
+        }
+        let need = (fraction * self.agents as f64 - 1e-9).ceil() as usize;
+        self.steps
+            .iter()
+            .position(|s| s.reached >= need)
+            .map(|i| i + 1)
+    }
+
+    /// Reached fraction after each step.
+    pub fn reached_fraction(&self) -> Vec<f64> {
+        let n = self.agents.max(1) as f64;
+        self.steps.iter().map(|s| s.reached as f64 / n).collect()
+    }
+}
+
+/// Where the directions come from.
+pub enum Driver<'a, const D: usize> {
+    /// A policy, closed loop on the simulated positions.
+    Policy(&'a mut dyn Policy<D>),
+    /// A fixed plan, open loop.
+    Plan(&'a [[f64; D]]),
+}
+
+/// The agents taking part at this step, with their features.
+pub fn agents<const D: usize>(
+    field: &Field<D>,
+    swarm: &Swarm<D>,
+    sampling: Sampling,
+) -> Vec<Agent<D>> {
+    let grid = field.grid();
+    let active: Vec<usize> = (0..swarm.positions.len())
+        .filter(|&i| swarm.states[i] == RobotState::Active)
+        .collect();
+    active
+        .par_iter()
+        .with_min_len(256)
+        .map(|&i| {
+            let p = swarm.positions[i];
+            let on_boundary = grid.nearest_node(p).is_some_and(|c| grid.is_boundary(c));
+            Agent {
+                index: i,
+                position: p,
+                desired: field.sample(p, sampling).unwrap_or([0.0; D]),
+                remaining: field.distance_at_point(p).unwrap_or(0.0),
+                initial: swarm.initial[i],
+                on_boundary,
+            }
+        })
+        .collect()
+}
+
+/// Gaussian noise for robot `i` at `step`: deterministic in (seed, step, i).
+fn noise<const D: usize>(seed: u64, step: usize, i: usize, sigma: f64) -> [f64; D] {
+    let key = seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add((step as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F))
+        .wrapping_add(i as u64);
+    let mut rng = Pcg64Mcg::seed_from_u64(key);
+    let mut out = [0.0; D];
+    for k in (0..D).step_by(2) {
+        // Box–Muller: two normals from two uniforms.
+        let u1: f64 = 1.0 - rng.random::<f64>();
+        let u2: f64 = rng.random::<f64>();
+        let r = (-2.0 * u1.ln()).sqrt() * sigma;
+        let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
+        out[k] = r * c;
+        if k + 1 < D {
+            out[k + 1] = r * s;
+        }
+    }
+    out
+}
+
+/// Move every active robot one step along `u` (times speed, plus noise) and update
+/// arrivals; returns the reached count.
+pub fn advance<const D: usize>(
+    field: &Field<D>,
+    swarm: &mut Swarm<D>,
+    u: [f64; D],
+    step: usize,
+    params: &SimParams,
+) -> usize {
+    let grid = field.grid();
+    let v = u.map(|x| x * params.speed);
+    let (sigma, seed, arrival) = (params.noise, params.seed, params.arrival);
+    swarm
+        .positions
+        .par_iter_mut()
+        .zip(swarm.states.par_iter_mut())
+        .enumerate()
+        .with_min_len(512)
+        .for_each(|(i, (p, s))| {
+            if *s != RobotState::Active {
+                return;
+            }
+            let mut d = v;
+            if sigma > 0.0 {
+                let n = noise::<D>(seed, step, i, sigma);
+                for k in 0..D {
+                    d[k] += n[k];
+                }
+            }
+            *p = slide(grid, *p, d);
+            if arrival == Arrival::Absorb && field.has_arrived(*p) {
+                *s = RobotState::Arrived;
+            }
+        });
+    count_reached(field, swarm, arrival)
+}
+
+fn count_reached<const D: usize>(field: &Field<D>, swarm: &Swarm<D>, arrival: Arrival) -> usize {
+    match arrival {
+        Arrival::Absorb => swarm
+            .states
+            .iter()
+            .filter(|s| **s == RobotState::Arrived)
+            .count(),
+        Arrival::Continue => swarm
+            .positions
+            .iter()
+            .zip(&swarm.states)
+            .filter(|(p, s)| **s == RobotState::Active && field.has_arrived(**p))
+            .count(),
+    }
+}
+
+/// Run a simulation until every agent has arrived (under `absorb`), the plan ends,
+/// or `max_steps`. `observe` is called after every step with the step number, the
+/// swarm and the direction applied.
+///
+/// # Errors
+/// [`CoreError::InvalidParameter`] for bad parameters.
+pub fn simulate<const D: usize>(
+    field: &Field<D>,
+    swarm: &mut Swarm<D>,
+    mut driver: Driver<'_, D>,
+    params: &SimParams,
+    mut observe: impl FnMut(usize, &Swarm<D>, [f64; D]),
+) -> Result<RunOutcome<D>, CoreError> {
+    params.validate()?;
+    let t0 = Instant::now();
+    let allowed: Vec<[f64; D]> = match params.directions {
+        Some(n) if D == 2 => evenly_spaced(n)
+            .into_iter()
+            .map(|[c, s]| {
+                let mut v = [0.0; D];
+                v[0] = c;
+                v[1] = s;
+                v
+            })
+            .collect(),
+        _ => Vec::new(),
+    };
+    // Robots starting on the target have arrived.
+    if params.arrival == Arrival::Absorb {
+        for (p, s) in swarm.positions.iter().zip(swarm.states.iter_mut()) {
+            if *s == RobotState::Active && field.has_arrived(*p) {
+                *s = RobotState::Arrived;
+            }
+        }
+    }
+    let agents_total = swarm.agents();
+    let mut steps = Vec::new();
+    let mut previous: Option<[f64; D]> = None;
+    let limit = match &driver {
+        Driver::Plan(plan) => plan.len().min(params.max_steps),
+        Driver::Policy(_) => params.max_steps,
+    };
+    for step in 0..limit {
+        if params.arrival == Arrival::Absorb
+            && count_reached(field, swarm, params.arrival) == agents_total
+        {
+            break;
+        }
+        let u = match &mut driver {
+            Driver::Plan(plan) => plan[step],
+            Driver::Policy(policy) => {
+                let agents = agents(field, swarm, params.sampling);
+                let ctx = StepContext {
+                    field,
+                    agents: &agents,
+                    step,
+                    previous,
+                    speed: params.speed,
+                    allowed: &allowed,
+                    seed: params.seed,
+                };
+                snap(policy.direction(&ctx), &allowed)
+            }
+        };
+        let reached = advance(field, swarm, u, step, params);
+        steps.push(StepRecord {
+            direction: u,
+            reached,
+        });
+        observe(step, swarm, u);
+        if u.iter().any(|&x| x != 0.0) {
+            previous = Some(u);
+        }
+    }
+    let reached = count_reached(field, swarm, params.arrival);
+    Ok(RunOutcome {
+        steps,
+        agents: agents_total,
+        reached,
+        wall_time_s: t0.elapsed().as_secs_f64(),
+    })
+}

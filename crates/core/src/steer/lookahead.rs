@@ -1,0 +1,239 @@
+//! Our default policy: short look-ahead over candidate directions.
+//!
+//! Why the paper's mean-shift strands robots: it follows the *majority* (weighted to
+//! the leaders) of the desired directions, and a robot whose desired direction is
+//! outside the 60° window of that majority is simply pushed along with it — into the
+//! pocket behind an obstacle, to the far wall of a side branch — where its desired
+//! direction stays out of the window for good: it is never served again. The
+//! look-ahead instead asks what each candidate direction actually *does* to the swarm,
+//! walls included: it moves a sample of the robots `horizon` steps along the candidate
+//! with the simulation's own wall sliding and scores the candidate by the remaining
+//! intrinsic distance δ summed over the sample (an arrived robot counts 0). Because δ
+//! is the geodesic distance, a robot in a pocket gains by leaving it the right way, and
+//! robots pinned against a wall lose nothing; so the swarm is gathered against walls
+//! and drained towards the target, stragglers are served as soon as they weigh more
+//! than the robots already on their way, and nobody is forgotten. A small penalty on
+//! turning keeps the plan smooth. With a discrete actuator the candidates are exactly
+//! the allowed directions.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{Policy, StepContext, angle, evenly_spaced_nd, unit};
+use crate::error::{CoreError, non_negative};
+use crate::sim::slide;
+
+/// Parameters of [`Lookahead`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LookaheadParams {
+    /// Evenly spaced candidate directions (besides the previous direction and the
+    /// farthest robot's desired direction), when the actuator is unconstrained.
+    pub candidates: usize,
+    /// Look-ahead durations in steps: each candidate is held for each of these
+    /// durations (then the field is switched off) and scored at its end.
+    pub horizons: Vec<usize>,
+    /// Robots simulated (evenly spread over the robots taking part).
+    pub sample: usize,
+    /// Steps between two re-plans (the chosen direction is held meanwhile).
+    pub replan_every: usize,
+    /// Penalty per radian of turn from the previous direction, in units of one
+    /// step's travel.
+    pub turn_penalty: f64,
+    /// Steps without progress (no arrival, mean remaining distance not down by
+    /// 1 %) after which the policy escorts single robots home: it follows the
+    /// desired direction of the robot nearest to the target until that robot has
+    /// arrived (or for at most twice its remaining distance), then looks ahead again.
+    /// Serving one robot at a time always ends with that robot home, so no robot is
+    /// left behind for good. 0 disables escorting.
+    pub patience: usize,
+}
+
+impl Default for LookaheadParams {
+    fn default() -> Self {
+        Self {
+            candidates: 24,
+            horizons: vec![4, 16, 64],
+            sample: 128,
+            replan_every: 4,
+            turn_penalty: 0.05,
+            patience: 100,
+        }
+    }
+}
+
+/// Look-ahead steering; see the module documentation.
+#[derive(Debug, Clone)]
+pub struct Lookahead {
+    params: LookaheadParams,
+    /// The direction being held and the step it was chosen at.
+    held: Option<([f64; 8], usize)>,
+    /// Progress bookkeeping: (agents, mean remaining distance, step) at the last
+    /// sign of progress.
+    progress: Option<(usize, f64, usize)>,
+    /// The robot being escorted and the step at which escorting gives up.
+    escort: Option<(usize, usize)>,
+}
+
+impl Lookahead {
+    /// A look-ahead policy.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidParameter`] for zero candidates, sample, re-plan interval
+    /// or horizons.
+    pub fn new(params: LookaheadParams) -> Result<Self, CoreError> {
+        for (name, v) in [
+            ("candidates", params.candidates),
+            ("sample", params.sample),
+            ("replan_every", params.replan_every),
+            (
+                "horizons",
+                params.horizons.iter().copied().min().unwrap_or(0),
+            ),
+        ] {
+            if v == 0 {
+                return Err(CoreError::InvalidParameter {
+                    name,
+                    value: 0.0,
+                    reason: "must be at least 1 (horizons: a non-empty list of positive step counts)",
+                });
+            }
+        }
+        non_negative("turn_penalty", params.turn_penalty)?;
+        let mut params = params;
+        params.horizons.sort_unstable();
+        params.horizons.dedup();
+        Ok(Self {
+            params,
+            held: None,
+            progress: None,
+            escort: None,
+        })
+    }
+}
+
+impl<const D: usize> Policy<D> for Lookahead {
+    fn name(&self) -> &'static str {
+        "lookahead"
+    }
+
+    fn direction(&mut self, ctx: &StepContext<'_, D>) -> [f64; D] {
+        let agents = ctx.agents;
+        if agents.is_empty() {
+            return ctx.previous.unwrap_or([0.0; D]);
+        }
+        // Escorting one robot home?
+        if let Some((robot, until)) = self.escort {
+            match agents.iter().find(|a| a.index == robot) {
+                Some(a) if ctx.step < until && a.desired.iter().any(|&x| x != 0.0) => {
+                    return a.desired;
+                }
+                _ => {
+                    self.escort = None;
+                    self.progress = None;
+                    self.held = None;
+                }
+            }
+        }
+        let mean = agents.iter().map(|a| a.remaining).sum::<f64>() / agents.len() as f64;
+        match self.progress {
+            Some((count, best, _)) if agents.len() < count || mean < 0.99 * best => {
+                self.progress = Some((agents.len(), mean, ctx.step));
+            }
+            None => self.progress = Some((agents.len(), mean, ctx.step)),
+            Some((_, _, since))
+                if self.params.patience > 0 && ctx.step >= since + self.params.patience =>
+            {
+                let near = agents
+                    .iter()
+                    .filter(|a| a.desired.iter().any(|&x| x != 0.0))
+                    .min_by(|a, b| {
+                        a.remaining
+                            .total_cmp(&b.remaining)
+                            .then(a.index.cmp(&b.index))
+                    });
+                if let Some(a) = near {
+                    let budget = (2.0 * a.remaining / ctx.speed) as usize + 50;
+                    self.escort = Some((a.index, ctx.step + budget));
+                    return a.desired;
+                }
+            }
+            Some(_) => {}
+        }
+        if let Some((u, at)) = self.held {
+            if ctx.step < at + self.params.replan_every && D <= 8 {
+                let mut out = [0.0; D];
+                out.copy_from_slice(&u[..D]);
+                return out;
+            }
+        }
+        let p = &self.params;
+        // Candidates.
+        let mut cands: Vec<[f64; D]> = if ctx.allowed.is_empty() {
+            let mut c = evenly_spaced_nd::<D>(p.candidates);
+            if let Some(prev) = ctx.previous {
+                c.push(prev);
+            }
+            if let Some(far) = agents
+                .iter()
+                .max_by(|a, b| a.remaining.total_cmp(&b.remaining))
+            {
+                c.push(far.desired);
+            }
+            c
+        } else {
+            ctx.allowed.to_vec()
+        };
+        cands.retain(|c| c.iter().any(|&x| x != 0.0));
+        let cands: Vec<[f64; D]> = cands.into_iter().map(unit).collect();
+        // Sample: evenly spread over the agents, deterministic.
+        let n = agents.len().min(p.sample);
+        let sample: Vec<[f64; D]> = (0..n)
+            .map(|j| agents[j * agents.len() / n].position)
+            .collect();
+        let field = ctx.field;
+        let grid = field.grid();
+        let longest = *p.horizons.last().expect("validated non-empty");
+        // Best (score, horizon index) of one candidate.
+        let score = |u: &[f64; D]| -> f64 {
+            let v = u.map(|x| x * ctx.speed);
+            let mut totals = vec![0.0; p.horizons.len()];
+            for &start in &sample {
+                let mut q = start;
+                let mut arrived = field.has_arrived(q);
+                let mut h = 0;
+                for t in 1..=longest {
+                    if !arrived {
+                        q = slide(grid, q, v);
+                        arrived = field.has_arrived(q);
+                    }
+                    if t == p.horizons[h] {
+                        if !arrived {
+                            totals[h] += field.distance_at_point(q).unwrap_or(0.0);
+                        }
+                        h += 1;
+                    }
+                }
+            }
+            let turn = ctx.previous.map_or(0.0, |prev| angle(&prev, u));
+            let best = totals.iter().fold(f64::INFINITY, |m, &t| m.min(t)) / n as f64;
+            best + p.turn_penalty * ctx.speed * turn
+        };
+        let scores: Vec<f64> = cands.par_iter().map(score).collect();
+        let best = scores
+            .iter()
+            .enumerate()
+            .fold(
+                (0, f64::INFINITY),
+                |(bi, bs), (i, &s)| if s < bs { (i, s) } else { (bi, bs) },
+            )
+            .0;
+        let u = cands[best];
+        if D <= 8 {
+            let mut store = [0.0; 8];
+            store[..D].copy_from_slice(&u);
+            self.held = Some((store, ctx.step));
+        }
+        u
+    }
+}

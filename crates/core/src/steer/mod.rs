@@ -1,0 +1,208 @@
+//! Steering policies (Section IV): from the robots' desired directions to the one
+//! common actuating direction of a time step.
+//!
+//! Every policy implements [`Policy`] and is chosen by name with [`PolicySpec`]:
+//! * `mean-shift` — the paper's method (Eq. 8–11), [`MeanShift`];
+//! * `average` — the naive mean of all desired directions, [`Average`];
+//! * `farthest` — the desired direction of the robot farthest from the target, [`Farthest`];
+//! * `lookahead` (default) — our policy, [`Lookahead`]: it tries a fan of candidate
+//!   directions on a sample of the swarm for a short horizon, with the same wall
+//!   sliding as the simulation, and takes the one that leaves the least remaining
+//!   geodesic distance.
+
+mod average;
+mod farthest;
+mod lookahead;
+mod mean_shift;
+
+use serde::{Deserialize, Serialize};
+
+pub use average::Average;
+pub use farthest::Farthest;
+pub use lookahead::{Lookahead, LookaheadParams};
+pub use mean_shift::{MeanShift, MeanShiftParams};
+
+use crate::error::CoreError;
+use crate::field::Field;
+
+/// What a policy knows about one robot taking part in this step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Agent<const D: usize> {
+    /// Index of the robot in the swarm.
+    pub index: usize,
+    /// Position.
+    pub position: [f64; D],
+    /// Desired direction v_i = f(p_i) (unit vector; zero on the target).
+    pub desired: [f64; D],
+    /// Remaining intrinsic distance s_i to the target.
+    pub remaining: f64,
+    /// Intrinsic distance s_i⁰ from the robot's start.
+    pub initial: f64,
+    /// Whether the robot is in a boundary cell (its nearest node is on ∂Ω).
+    pub on_boundary: bool,
+}
+
+/// Everything a policy sees at a step.
+#[derive(Debug, Clone, Copy)]
+pub struct StepContext<'a, const D: usize> {
+    /// The governing field.
+    pub field: &'a Field<D>,
+    /// Robots taking part (not arrived under `absorb`, connected to the target).
+    pub agents: &'a [Agent<D>],
+    /// Step number, from 0.
+    pub step: usize,
+    /// The direction chosen at the previous step.
+    pub previous: Option<[f64; D]>,
+    /// Distance a robot moves per step.
+    pub speed: f64,
+    /// The directions the actuator can produce (empty: any direction).
+    pub allowed: &'a [[f64; D]],
+    /// Seed for any randomness of the policy.
+    pub seed: u64,
+}
+
+/// A steering policy: one common direction per step.
+pub trait Policy<const D: usize>: Send {
+    /// Name, as used on the command line.
+    fn name(&self) -> &'static str;
+    /// The common direction for this step (a unit vector, or zero to stay).
+    fn direction(&mut self, ctx: &StepContext<'_, D>) -> [f64; D];
+}
+
+/// A policy chosen by name, with its parameters: the `[policy]` section of a
+/// scenario file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "name", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum PolicySpec {
+    /// The paper's mean-shift.
+    MeanShift(#[serde(default)] MeanShiftParams),
+    /// Naive average.
+    Average,
+    /// Farthest robot first.
+    Farthest,
+    /// Look-ahead over candidate directions (default).
+    Lookahead(#[serde(default)] LookaheadParams),
+}
+
+impl Default for PolicySpec {
+    fn default() -> Self {
+        Self::Lookahead(LookaheadParams::default())
+    }
+}
+
+impl PolicySpec {
+    /// Names accepted by [`PolicySpec::from_name`].
+    pub const NAMES: [&'static str; 4] = ["lookahead", "mean-shift", "average", "farthest"];
+
+    /// The policy with default parameters for `name`.
+    ///
+    /// # Errors
+    /// [`CoreError::UnknownPolicy`].
+    pub fn from_name(name: &str) -> Result<Self, CoreError> {
+        Ok(match name {
+            "mean-shift" => Self::MeanShift(MeanShiftParams::default()),
+            "average" => Self::Average,
+            "farthest" => Self::Farthest,
+            "lookahead" => Self::Lookahead(LookaheadParams::default()),
+            _ => {
+                return Err(CoreError::UnknownPolicy {
+                    name: name.to_string(),
+                });
+            }
+        })
+    }
+
+    /// Name as used on the command line.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::MeanShift(_) => "mean-shift",
+            Self::Average => "average",
+            Self::Farthest => "farthest",
+            Self::Lookahead(_) => "lookahead",
+        }
+    }
+
+    /// Build the policy.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidParameter`] for bad parameters.
+    pub fn build<const D: usize>(&self) -> Result<Box<dyn Policy<D>>, CoreError> {
+        Ok(match self {
+            Self::MeanShift(p) => Box::new(MeanShift::new(p.clone())?),
+            Self::Average => Box::new(Average),
+            Self::Farthest => Box::new(Farthest),
+            Self::Lookahead(p) => Box::new(Lookahead::new(p.clone())?),
+        })
+    }
+}
+
+/// `v / ‖v‖`, or zero.
+pub(crate) fn unit<const D: usize>(v: [f64; D]) -> [f64; D] {
+    let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if n > 1e-12 && n.is_finite() {
+        v.map(|x| x / n)
+    } else {
+        [0.0; D]
+    }
+}
+
+/// Angle between two unit vectors, radians.
+pub(crate) fn angle<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| x * y)
+        .sum::<f64>()
+        .clamp(-1.0, 1.0)
+        .acos()
+}
+
+/// The allowed direction closest to `d` (or `d` itself when any is allowed).
+pub fn snap<const D: usize>(d: [f64; D], allowed: &[[f64; D]]) -> [f64; D] {
+    if allowed.is_empty() || d.iter().all(|&x| x == 0.0) {
+        return d;
+    }
+    *allowed
+        .iter()
+        .max_by(|a, b| {
+            let da: f64 = a.iter().zip(&d).map(|(x, y)| x * y).sum();
+            let db: f64 = b.iter().zip(&d).map(|(x, y)| x * y).sum();
+            da.total_cmp(&db)
+        })
+        .expect("non-empty")
+}
+
+/// `n` directions spread over the unit sphere of dimension `D`: evenly spaced angles
+/// in 2-D; in other dimensions ± each axis plus the `n` planar directions in the
+/// first two axes.
+pub(crate) fn evenly_spaced_nd<const D: usize>(n: usize) -> Vec<[f64; D]> {
+    let mut out = Vec::new();
+    if D >= 2 {
+        for [c, s] in evenly_spaced(n) {
+            let mut v = [0.0; D];
+            v[0] = c;
+            v[1] = s;
+            out.push(v);
+        }
+    }
+    if D != 2 {
+        for k in 0..D {
+            for sgn in [-1.0, 1.0] {
+                let mut v = [0.0; D];
+                v[k] = sgn;
+                out.push(v);
+            }
+        }
+    }
+    out
+}
+
+/// The `n` evenly spaced planar directions at angles `k·2π/n` (angle = atan2(uy, ux),
+/// x right, y down).
+pub fn evenly_spaced(n: usize) -> Vec<[f64; 2]> {
+    (0..n)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::TAU / n as f64;
+            [a.cos(), a.sin()]
+        })
+        .collect()
+}
