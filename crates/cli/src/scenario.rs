@@ -147,3 +147,29 @@ pub fn prepare(path: &Path) -> Result<Prepared> {
         dt: sc.dt,
     })
 }
+
+/// A compiled-in scenario: a built-in map with robots drawn in rectangles.
+pub fn builtin(map: swarmsteer_core::maps::BuiltinMap, regions: &[[f64; 4]], count: usize, seed: u64, max_steps: usize) -> Result<Prepared> {
+    let grid = map.canvas.into_grid();
+    let target = Target {
+        position: map.target,
+        radius: map.target_radius,
+    };
+    let solver = FieldSolver::new(grid, FieldParams::default())?;
+    let field = solver.solve(&target)?;
+    let start = spawn_in_regions(&field, regions, count, seed)?;
+    Ok(Prepared {
+        name: map.name.to_string(),
+        field,
+        solver,
+        start,
+        sim: SimParams {
+            max_steps,
+            ..SimParams::default()
+        },
+        policy: PolicySpec::default(),
+        output: OutputOptions::default(),
+        pixel_size_um: None,
+        dt: 1.0,
+    })
+}

@@ -8,7 +8,10 @@ use swarmsteer_core::{Boundary, FieldParams, Pde, Target};
 use swarmsteer_io::RenderOptions;
 
 use super::field::{FIELD_FILES, compute};
+use super::run::{RUN_FILES, Simulated, simulate_run, write_reach_plot, write_run};
 use crate::cli::DemoArgs;
+use crate::scenario::builtin;
+use swarmsteer_core::steer::PolicySpec;
 use crate::output::OutputDir;
 
 /// The field variants shown for each map: (folder suffix, label, parameters).
@@ -75,7 +78,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             map.canvas.clone().into_grid(),
             target,
             params,
-            Some(3),
+            Some(4),
             None,
             &out,
             &RenderOptions::default(),
@@ -95,10 +98,67 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             s.traced
         );
     }
+    println!();
+    steering(args)?;
     println!(
-        "\nwrote the pictures and arrays to {}/ in {:.1} s (open */field.png)",
+        "\nwrote the pictures, plans and reports to {}/ in {:.1} s (open */field.png, */reach.png, */*/swarm.gif)",
         args.out.display(),
         t0.elapsed().as_secs_f64()
     );
+    Ok(())
+}
+
+/// The paper's two experiments: a serpentine channel and a branch-shaped channel,
+/// every policy.
+fn steering(args: &DemoArgs) -> Result<()> {
+    let scenarios = [
+        (serpentine(), vec![[20.0, 33.0, 200.0, 58.0]], 300, 1, 4000),
+        (
+            branch(),
+            vec![
+                [360.0, 30.0, 466.0, 80.0],
+                [360.0, 100.0, 466.0, 150.0],
+                [360.0, 170.0, 466.0, 220.0],
+                [360.0, 240.0, 466.0, 290.0],
+            ],
+            400,
+            2,
+            3000,
+        ),
+    ];
+    let mut prepared = Vec::new();
+    for (map, regions, count, seed, steps) in scenarios {
+        let dir = args.out.join(format!("{}-swarm", map.name));
+        let prep = builtin(map, &regions, count, seed, steps)?;
+        let outs: Vec<OutputDir> = PolicySpec::NAMES
+            .iter()
+            .map(|p| OutputDir::prepare(&dir.join(p), &RUN_FILES, args.force))
+            .collect::<Result<_>>()?;
+        OutputDir::prepare(&dir, &["reach.png"], args.force)?;
+        prepared.push((prep, dir, outs));
+    }
+    println!("| scenario | policy | reached | steps to 90 % | steps to 100 % |");
+    println!("|---|---|---:|---:|---:|");
+    for (prep, dir, outs) in &prepared {
+        let mut runs = Vec::new();
+        for (name, out) in PolicySpec::NAMES.iter().zip(outs) {
+            let spec = PolicySpec::from_name(name)?;
+            let run = simulate_run(prep, &prep.sim, Some(&spec), None, 120)?;
+            write_run(prep, &run, out, true)?;
+            let r = &run.report;
+            let opt = |v: Option<usize>| v.map_or("never".to_string(), |s| s.to_string());
+            println!(
+                "| {} | {} | {:.1} % | {} | {} |",
+                r.scenario,
+                r.policy,
+                100.0 * r.reached_fraction,
+                opt(r.steps_to_90),
+                opt(r.steps_to_100)
+            );
+            runs.push(run);
+        }
+        let refs: Vec<&Simulated> = runs.iter().collect();
+        write_reach_plot(&dir.join("reach.png"), &format!("{}: robots at the target", prep.name), &refs)?;
+    }
     Ok(())
 }
