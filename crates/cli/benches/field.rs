@@ -14,6 +14,15 @@ fn main() {
         .unwrap_or(3);
     let rows = swarmsteer::bench::run(&sizes, repeats).expect("benchmark maps solve");
     print!("{}", swarmsteer::bench::table(&rows));
+    let steps = swarmsteer::bench::steps(
+        1024,
+        &[1000, 10_000, 100_000],
+        &["lookahead", "mean-shift"],
+        9,
+    )
+    .expect("benchmark swarm runs");
+    println!();
+    print!("{}", swarmsteer::bench::step_table(&steps));
     let d = swarmsteer::bench::distance_error(201);
     println!(
         "\nintrinsic distance vs Euclidean, empty {}² square: max relative error {:.2} %, mean {:.2} %",

@@ -183,3 +183,99 @@ pub fn distance_error(size: usize) -> DistanceError {
         mean_rel: sum / n as f64,
     }
 }
+
+/// Cost of one simulation step for a swarm size and policy.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct StepRow {
+    /// Grid side.
+    pub size: usize,
+    /// Robots.
+    pub robots: usize,
+    /// Policy.
+    pub policy: &'static str,
+    /// Median milliseconds per step (features + policy + motion + collisions).
+    pub step_ms: f64,
+    /// Median milliseconds to answer one controller request (features + policy).
+    pub decide_ms: f64,
+}
+
+/// Time simulation steps on the `size`² benchmark map for each robot count.
+pub fn steps(
+    size: usize,
+    robots: &[usize],
+    policies: &[&'static str],
+    repeats: usize,
+) -> anyhow::Result<Vec<StepRow>> {
+    use swarmsteer_core::sim::{SimParams, Swarm, advance, agents};
+    use swarmsteer_core::steer::{PolicySpec, StepContext};
+    let map = bench_map(size);
+    let solver = FieldSolver::new(map.canvas.clone().into_grid(), FieldParams::default())?;
+    let field = solver.solve(&Target::point(map.target))?;
+    let [w, h] = field.grid().shape();
+    let mut rows = Vec::new();
+    for &n in robots {
+        // Robots on free nodes spread over the left half of the map.
+        let mut start = Vec::with_capacity(n);
+        let mut k = 0usize;
+        while start.len() < n {
+            let (x, y) = ((k * 7919) % (w / 2), (k * 104_729 / (w / 2)) % h);
+            k += 1;
+            if field.is_reachable([x as isize, y as isize]) {
+                start.push([x as f64, y as f64]);
+            }
+        }
+        for &name in policies {
+            let spec = PolicySpec::from_name(name)?;
+            let mut policy = spec.build::<2>()?;
+            let mut swarm = Swarm::new(&field, start.clone())?;
+            let params = SimParams::default();
+            let mut step_t = Vec::new();
+            let mut decide_t = Vec::new();
+            let mut previous = None;
+            for step in 0..repeats.max(3) {
+                let t = Instant::now();
+                let a = agents(&field, &swarm, params.sampling);
+                let ctx = StepContext {
+                    field: &field,
+                    agents: &a,
+                    step,
+                    previous,
+                    speed: params.speed,
+                    allowed: &[],
+                    seed: 0,
+                };
+                let u = policy.direction(&ctx);
+                decide_t.push(t.elapsed().as_secs_f64());
+                advance(&field, &mut swarm, u, step, &params);
+                step_t.push(t.elapsed().as_secs_f64());
+                previous = Some(u);
+            }
+            let median = |v: &mut Vec<f64>| {
+                v.sort_by(f64::total_cmp);
+                1000.0 * v[v.len() / 2]
+            };
+            rows.push(StepRow {
+                size,
+                robots: n,
+                policy: name,
+                step_ms: median(&mut step_t),
+                decide_ms: median(&mut decide_t),
+            });
+        }
+    }
+    Ok(rows)
+}
+
+/// The step rows as a Markdown table.
+pub fn step_table(rows: &[StepRow]) -> String {
+    let mut out = String::from(
+        "| grid | robots | policy | ms per step | ms per decision |\n|---|---:|---|---:|---:|\n",
+    );
+    for r in rows {
+        out += &format!(
+            "| {}² | {} | {} | {:.3} | {:.3} |\n",
+            r.size, r.robots, r.policy, r.step_ms, r.decide_ms
+        );
+    }
+    out
+}

@@ -114,7 +114,8 @@ pub struct RunArgs {
     /// Scenario file (.json interchange format or .toml).
     #[arg(value_name = "SCENARIO")]
     pub scenario: PathBuf,
-    /// Policy: lookahead (default), mean-shift, average, farthest, or all.
+    /// Policy: mean-shift, lookahead, average, farthest, or all [default: the
+    /// scenario's [policy], else mean-shift].
     #[arg(long, value_name = "NAME")]
     pub policy: Option<String>,
     /// Output folder for plan.csv, report.json, reach.png, swarm.gif (one subfolder
@@ -206,8 +207,8 @@ pub struct ControlArgs {
     /// The field.
     #[command(flatten)]
     pub field: FieldOptions,
-    /// Policy: lookahead, mean-shift, average or farthest.
-    #[arg(long, default_value = "lookahead", value_name = "NAME")]
+    /// Policy: mean-shift, lookahead, average or farthest.
+    #[arg(long, default_value = "mean-shift", value_name = "NAME")]
     pub policy: String,
     /// Distance the robots move per step, pixels (used by the look-ahead).
     #[arg(long, default_value_t = 1.0, value_name = "PX")]
@@ -341,6 +342,14 @@ pub struct BenchArgs {
         value_name = "N,..."
     )]
     pub sizes: Vec<usize>,
+    /// Swarm sizes for the per-step timings (on the 1024² map).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "1000,10000,100000",
+        value_name = "N,..."
+    )]
+    pub robots: Vec<usize>,
     /// Runs per configuration (the fastest is reported).
     #[arg(long, default_value_t = 3, value_name = "N")]
     pub repeats: usize,

@@ -39,7 +39,7 @@ pub struct Prepared {
     pub start: Vec<[f64; 2]>,
     /// Simulation settings.
     pub sim: SimParams,
-    /// The scenario's policy (default: lookahead).
+    /// The scenario's policy (default: mean-shift).
     pub policy: PolicySpec,
     /// Output options.
     pub output: OutputOptions,
@@ -149,7 +149,13 @@ pub fn prepare(path: &Path) -> Result<Prepared> {
 }
 
 /// A compiled-in scenario: a built-in map with robots drawn in rectangles.
-pub fn builtin(map: swarmsteer_core::maps::BuiltinMap, regions: &[[f64; 4]], count: usize, seed: u64, max_steps: usize) -> Result<Prepared> {
+pub fn builtin(
+    map: swarmsteer_core::maps::BuiltinMap,
+    regions: &[[f64; 4]],
+    count: usize,
+    seed: u64,
+    max_steps: usize,
+) -> Result<Prepared> {
     let grid = map.canvas.into_grid();
     let target = Target {
         position: map.target,

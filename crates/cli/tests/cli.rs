@@ -346,40 +346,85 @@ fn run_writes_plan_report_and_pictures_and_replay_reproduces_it() {
     let dir = tempfile::tempdir().unwrap();
     let sc = small_scenario(dir.path(), "");
     let out = dir.path().join("run");
-    let o = swarmsteer(&["run", sc.to_str().unwrap(), "--policy", "mean-shift", "--out", out.to_str().unwrap(), "--json"]);
+    let o = swarmsteer(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--policy",
+        "mean-shift",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    for key in ["policy", "agents", "reached", "reached_fraction", "steps", "steps_to_50", "steps_to_90", "steps_to_100", "wall_time_s", "per_step_ms"] {
-        assert!(!r[key].is_null() || key.starts_with("steps_to"), "{key} missing: {r}");
+    for key in [
+        "policy",
+        "agents",
+        "reached",
+        "reached_fraction",
+        "steps",
+        "steps_to_50",
+        "steps_to_90",
+        "steps_to_100",
+        "wall_time_s",
+        "per_step_ms",
+    ] {
+        assert!(
+            !r[key].is_null() || key.starts_with("steps_to"),
+            "{key} missing: {r}"
+        );
     }
     assert_eq!(r["agents"], 5);
     assert_eq!(r["policy"], "mean-shift");
     let plan = std::fs::read_to_string(out.join("plan.csv")).unwrap();
     let mut lines = plan.lines();
     assert_eq!(lines.next(), Some("step,angle_rad,ux,uy"));
-    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
     assert_eq!(rows.len(), r["steps"].as_u64().unwrap() as usize);
     for (i, row) in rows.iter().enumerate() {
         assert_eq!(row[0], i as f64);
         let n = row[2].hypot(row[3]);
         assert!(n == 0.0 || (n - 1.0).abs() < 1e-9, "step {i}: |u| = {n}");
-        assert!((row[3].atan2(row[2]) - row[1]).abs() < 1e-9, "angle = atan2(uy, ux)");
+        assert!(
+            (row[3].atan2(row[2]) - row[1]).abs() < 1e-9,
+            "angle = atan2(uy, ux)"
+        );
     }
     assert_eq!(image_size(&out.join("reach.png")).0, 900);
     let gif = std::fs::read(out.join("swarm.gif")).unwrap();
     assert_eq!(&gif[..3], b"GIF");
     // Replaying the plan without noise lands exactly where the run did.
-    let o = swarmsteer(&["replay", sc.to_str().unwrap(), out.join("plan.csv").to_str().unwrap(), "--json"]);
+    let o = swarmsteer(&[
+        "replay",
+        sc.to_str().unwrap(),
+        out.join("plan.csv").to_str().unwrap(),
+        "--json",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let rep: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(rep["reached"], r["reached"]);
     assert_eq!(rep["steps_to_100"], r["steps_to_100"]);
     // The same seed gives the same noisy outcome; the report says which.
     let noisy = |seed: &str| {
-        let o = swarmsteer(&["replay", sc.to_str().unwrap(), out.join("plan.csv").to_str().unwrap(), "--noise", "0.5", "--seed", seed, "--json"]);
+        let o = swarmsteer(&[
+            "replay",
+            sc.to_str().unwrap(),
+            out.join("plan.csv").to_str().unwrap(),
+            "--noise",
+            "0.5",
+            "--seed",
+            seed,
+            "--json",
+        ]);
         assert!(o.status.success(), "{}", stderr(&o));
         let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        (v["reached"].clone(), v["steps_to_50"].clone(), v["noise"].clone())
+        (
+            v["reached"].clone(),
+            v["steps_to_50"].clone(),
+            v["noise"].clone(),
+        )
     };
     assert_eq!(noisy("7"), noisy("7"));
     assert_eq!(noisy("7").2, 0.5);
@@ -390,12 +435,29 @@ fn run_all_policies_on_a_shared_scenario() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("all");
     let sc = data("branch.json");
-    let o = swarmsteer(&["run", sc.to_str().unwrap(), "--policy", "all", "--out", out.to_str().unwrap(), "--no-gif", "--json", "--max-steps", "1200"]);
+    let o = swarmsteer(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--policy",
+        "all",
+        "--out",
+        out.to_str().unwrap(),
+        "--no-gif",
+        "--json",
+        "--max-steps",
+        "1200",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let reports = v.as_array().unwrap();
     assert_eq!(reports.len(), 4);
-    let by = |name: &str| reports.iter().find(|r| r["policy"] == name).unwrap().clone();
+    let by = |name: &str| {
+        reports
+            .iter()
+            .find(|r| r["policy"] == name)
+            .unwrap()
+            .clone()
+    };
     assert_eq!(by("lookahead")["reached_fraction"], 1.0);
     assert_eq!(by("mean-shift")["reached_fraction"], 1.0);
     assert!(by("lookahead")["steps_to_100"].as_u64() < by("mean-shift")["steps_to_100"].as_u64());
@@ -412,7 +474,17 @@ fn control_answers_each_line_and_survives_bad_ones() {
     use std::io::{BufRead, BufReader, Write};
     let map = data("branch.png");
     let mut child = Command::new(env!("CARGO_BIN_EXE_swarmsteer"))
-        .args(["control", "--map", map.to_str().unwrap(), "--target", "35,160", "--target-radius", "10", "--directions", "8"])
+        .args([
+            "control",
+            "--map",
+            map.to_str().unwrap(),
+            "--target",
+            "35,160",
+            "--target-radius",
+            "10",
+            "--directions",
+            "8",
+        ])
         .stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())
         .spawn()
@@ -430,7 +502,10 @@ fn control_answers_each_line_and_survives_bad_ones() {
     assert_eq!(a["step"], 0);
     let angle = a["angle_rad"].as_f64().unwrap();
     let k = angle / (std::f64::consts::TAU / 8.0);
-    assert!((k - k.round()).abs() < 1e-9, "one of the 8 directions: {angle}");
+    assert!(
+        (k - k.round()).abs() < 1e-9,
+        "one of the 8 directions: {angle}"
+    );
     assert!(a["ux"].as_f64().unwrap() < 0.0, "towards the trunk: {a}");
     assert!(ask("not json")["error"].is_string());
     assert!(ask(r#"{"positions": [[1, 2, 3]]}"#)["error"].is_string());
@@ -445,7 +520,10 @@ fn bad_scenarios_name_the_key_or_the_robot() {
     let dir = tempfile::tempdir().unwrap();
     let cases: [(&str, &[&str]); 5] = [
         ("speed = -1", &["speed"]),
-        ("[policy]\nname = \"mean-shift\"\nwindow = 30", &["policy", "window"]),
+        (
+            "[policy]\nname = \"mean-shift\"\nwindow = 30",
+            &["policy", "window"],
+        ),
         ("[field]\npde = \"quartic\"", &["field", "quartic"]),
         ("[policy]\nname = \"teleport\"", &["policy", "teleport"]),
         ("arrival = \"bounce\"", &["arrival"]),
@@ -456,14 +534,29 @@ fn bad_scenarios_name_the_key_or_the_robot() {
     }
     // A robot inside an obstacle is named by its index.
     std::fs::copy(data("branch.png"), dir.path().join("branch.png")).unwrap();
-    let sc = write(dir.path(), "wall.json", r#"{"map": "branch.png", "target": [35, 160], "target_radius": 10, "max_steps": 10, "spawn": {"points": [[440, 45], [5, 5]]}}"#);
+    let sc = write(
+        dir.path(),
+        "wall.json",
+        r#"{"map": "branch.png", "target": [35, 160], "target_radius": 10, "max_steps": 10, "spawn": {"points": [[440, 45], [5, 5]]}}"#,
+    );
     fails_with(&["run", sc.to_str().unwrap()], &["robot 1"]);
-    let sc = write(dir.path(), "none.json", r#"{"map": "branch.png", "target": [35, 160], "max_steps": 10, "spawn": {"points": []}}"#);
+    let sc = write(
+        dir.path(),
+        "none.json",
+        r#"{"map": "branch.png", "target": [35, 160], "max_steps": 10, "spawn": {"points": []}}"#,
+    );
     fails_with(&["run", sc.to_str().unwrap()], &["spawn"]);
-    let sc = write(dir.path(), "t.json", r#"{"map": "branch.png", "target": [0, 0], "max_steps": 10, "spawn": {"points": [[440, 45]]}}"#);
+    let sc = write(
+        dir.path(),
+        "t.json",
+        r#"{"map": "branch.png", "target": [0, 0], "max_steps": 10, "spawn": {"points": [[440, 45]]}}"#,
+    );
     fails_with(&["run", sc.to_str().unwrap()], &["target", "obstacle"]);
     fails_with(&["run", "missing.json"], &["missing.json"]);
     let plan = write(dir.path(), "plan.csv", "step,angle_rad,ux,uy\n0,0,2,0\n");
     let sc = small_scenario(dir.path(), "");
-    fails_with(&["replay", sc.to_str().unwrap(), plan.to_str().unwrap()], &["plan.csv", "line 2"]);
+    fails_with(
+        &["replay", sc.to_str().unwrap(), plan.to_str().unwrap()],
+        &["plan.csv", "line 2"],
+    );
 }

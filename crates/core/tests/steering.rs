@@ -2,20 +2,32 @@
 //! policies behave as documented.
 
 use swarmsteer_core::maps;
-use swarmsteer_core::sim::{Arrival, Driver, RobotState, SimParams, Swarm, agents, simulate, slide, spawn_in_regions};
-use swarmsteer_core::steer::{MeanShift, MeanShiftParams, Policy, PolicySpec, StepContext, evenly_spaced};
+use swarmsteer_core::sim::{
+    Arrival, Driver, RobotState, SimParams, Swarm, agents, simulate, slide, spawn_in_regions,
+};
+use swarmsteer_core::steer::{
+    MeanShift, MeanShiftParams, Policy, PolicySpec, StepContext, evenly_spaced,
+};
 use swarmsteer_core::{Field, FieldParams, FieldSolver, Target};
 
 fn branch_field() -> Field<2> {
     let m = maps::branch();
     FieldSolver::new(m.canvas.into_grid(), FieldParams::default())
         .unwrap()
-        .solve(&Target { position: m.target, radius: m.target_radius })
+        .solve(&Target {
+            position: m.target,
+            radius: m.target_radius,
+        })
         .unwrap()
 }
 
 fn leaves(field: &Field<2>, count: usize) -> Vec<[f64; 2]> {
-    let regions = [[360.0, 30.0, 466.0, 80.0], [360.0, 100.0, 466.0, 150.0], [360.0, 170.0, 466.0, 220.0], [360.0, 240.0, 466.0, 290.0]];
+    let regions = [
+        [360.0, 30.0, 466.0, 80.0],
+        [360.0, 100.0, 466.0, 150.0],
+        [360.0, 170.0, 466.0, 220.0],
+        [360.0, 240.0, 466.0, 290.0],
+    ];
     spawn_in_regions(field, &regions, count, 2).unwrap()
 }
 
@@ -25,7 +37,9 @@ fn random_moves_never_end_in_or_jump_over_a_wall() {
     let grid = m.canvas.into_grid();
     let mut state = 12345u64;
     let mut next = || {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (state >> 11) as f64 / (1u64 << 53) as f64
     };
     let mut p = m.target;
@@ -38,14 +52,24 @@ fn random_moves_never_end_in_or_jump_over_a_wall() {
         for s in (0..=50).filter(|_| free_move) {
             let t = s as f64 / 50.0;
             let r = [p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])];
-            assert!(grid.point_is_free(r), "segment {p:?} -> {q:?} crosses a wall at {r:?}");
+            assert!(
+                grid.point_is_free(r),
+                "segment {p:?} -> {q:?} crosses a wall at {r:?}"
+            );
         }
         let moved = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
-        assert!(moved <= (v[0] * v[0] + v[1] * v[1]).sqrt() + 1e-9, "sliding never lengthens a move");
+        assert!(
+            moved <= (v[0] * v[0] + v[1] * v[1]).sqrt() + 1e-9,
+            "sliding never lengthens a move"
+        );
         // A blocked move is a slide: it never ends farther along any axis than asked.
         if !free_move {
             for k in 0..2 {
-                let along = if v[k] >= 0.0 { q[k] - p[k] } else { p[k] - q[k] };
+                let along = if v[k] >= 0.0 {
+                    q[k] - p[k]
+                } else {
+                    p[k] - q[k]
+                };
                 assert!(along <= v[k].abs() + 1e-6, "{p:?} + {v:?} -> {q:?}");
             }
         }
@@ -57,14 +81,33 @@ fn random_moves_never_end_in_or_jump_over_a_wall() {
 fn noisy_runs_are_deterministic_with_any_thread_count() {
     let field = branch_field();
     let start = leaves(&field, 300);
-    let params = SimParams { noise: 0.3, seed: 11, max_steps: 300, ..SimParams::default() };
+    let params = SimParams {
+        noise: 0.3,
+        seed: 11,
+        max_steps: 300,
+        ..SimParams::default()
+    };
     let run = |threads| {
-        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
-            let mut swarm = Swarm::new(&field, start.clone()).unwrap();
-            let mut policy = PolicySpec::default().build::<2>().unwrap();
-            let out = simulate(&field, &mut swarm, Driver::Policy(policy.as_mut()), &params, |_, _, _| {}).unwrap();
-            (out.steps.iter().map(|s| s.direction).collect::<Vec<_>>(), swarm.positions)
-        })
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let mut swarm = Swarm::new(&field, start.clone()).unwrap();
+                let mut policy = PolicySpec::default().build::<2>().unwrap();
+                let out = simulate(
+                    &field,
+                    &mut swarm,
+                    Driver::Policy(policy.as_mut()),
+                    &params,
+                    |_, _, _| {},
+                )
+                .unwrap();
+                (
+                    out.steps.iter().map(|s| s.direction).collect::<Vec<_>>(),
+                    swarm.positions,
+                )
+            })
     };
     let a = run(1);
     let b = run(2);
@@ -72,7 +115,10 @@ fn noisy_runs_are_deterministic_with_any_thread_count() {
     assert_eq!(a.1, b.1, "same positions");
     let other = {
         let mut swarm = Swarm::new(&field, start.clone()).unwrap();
-        let p = SimParams { seed: 12, ..params.clone() };
+        let p = SimParams {
+            seed: 12,
+            ..params.clone()
+        };
         simulate(&field, &mut swarm, Driver::Plan(&a.0), &p, |_, _, _| {}).unwrap();
         swarm.positions
     };
@@ -80,21 +126,37 @@ fn noisy_runs_are_deterministic_with_any_thread_count() {
 }
 
 #[test]
-fn the_default_policy_brings_the_branch_swarm_home_faster_than_mean_shift() {
+fn lookahead_brings_the_branch_swarm_home_faster_than_mean_shift() {
     let field = branch_field();
     let start = leaves(&field, 200);
-    let params = SimParams { max_steps: 3000, ..SimParams::default() };
+    let params = SimParams {
+        max_steps: 3000,
+        ..SimParams::default()
+    };
     let steps_to_all = |spec: PolicySpec| {
         let mut swarm = Swarm::new(&field, start.clone()).unwrap();
         let mut p = spec.build::<2>().unwrap();
-        let out = simulate(&field, &mut swarm, Driver::Policy(p.as_mut()), &params, |_, _, _| {}).unwrap();
+        let out = simulate(
+            &field,
+            &mut swarm,
+            Driver::Policy(p.as_mut()),
+            &params,
+            |_, _, _| {},
+        )
+        .unwrap();
         assert!(swarm.states.iter().all(|s| *s != RobotState::Unreachable));
         out.steps_to(1.0)
     };
-    let ours = steps_to_all(PolicySpec::default()).expect("every robot arrives");
-    let paper = steps_to_all(PolicySpec::from_name("mean-shift").unwrap()).expect("mean-shift arrives on the branch");
+    let ours =
+        steps_to_all(PolicySpec::from_name("lookahead").unwrap()).expect("every robot arrives");
+    let paper = steps_to_all(PolicySpec::from_name("mean-shift").unwrap())
+        .expect("mean-shift arrives on the branch");
     assert!(ours < paper, "lookahead {ours} vs mean-shift {paper}");
-    assert_eq!(steps_to_all(PolicySpec::Average), None, "the naive average stalls, as in the paper");
+    assert_eq!(
+        steps_to_all(PolicySpec::Average),
+        None,
+        "the naive average stalls, as in the paper"
+    );
 }
 
 #[test]
@@ -107,12 +169,25 @@ fn policies_return_unit_vectors_and_respect_a_discrete_actuator() {
     for name in PolicySpec::NAMES {
         for allowed in [&[][..], &allowed[..]] {
             let mut p = PolicySpec::from_name(name).unwrap().build::<2>().unwrap();
-            let ctx = StepContext { field: &field, agents: &agents, step: 0, previous: None, speed: 1.0, allowed, seed: 3 };
+            let ctx = StepContext {
+                field: &field,
+                agents: &agents,
+                step: 0,
+                previous: None,
+                speed: 1.0,
+                allowed,
+                seed: 3,
+            };
             let u = swarmsteer_core::steer::snap(p.direction(&ctx), allowed);
             let n = u[0].hypot(u[1]);
             assert!((n - 1.0).abs() < 1e-9, "{name}: {u:?}");
             if !allowed.is_empty() {
-                assert!(allowed.iter().any(|a| (a[0] - u[0]).abs() < 1e-12 && (a[1] - u[1]).abs() < 1e-12), "{name}: {u:?}");
+                assert!(
+                    allowed
+                        .iter()
+                        .any(|a| (a[0] - u[0]).abs() < 1e-12 && (a[1] - u[1]).abs() < 1e-12),
+                    "{name}: {u:?}"
+                );
             }
         }
     }
@@ -130,21 +205,44 @@ fn mean_shift_follows_the_weighted_majority_within_its_window() {
         initial: 100.0,
         on_boundary: false,
     };
-    let mut agents: Vec<_> = (0..30).map(|i| mk(i, [-1.0, 0.05 * (i % 3) as f64 - 0.05])).collect();
+    let mut agents: Vec<_> = (0..30)
+        .map(|i| mk(i, [-1.0, 0.05 * (i % 3) as f64 - 0.05]))
+        .collect();
     agents.extend((30..40).map(|i| mk(i, [1.0, 0.0])));
     for a in &mut agents {
         let n = a.desired[0].hypot(a.desired[1]);
         a.desired = [a.desired[0] / n, a.desired[1] / n];
     }
     let mut ms = MeanShift::new(MeanShiftParams::default()).unwrap();
-    let ctx = StepContext { field: &field, agents: &agents, step: 5, previous: Some([-0.8, 0.6]), speed: 1.0, allowed: &[], seed: 0 };
+    let ctx = StepContext {
+        field: &field,
+        agents: &agents,
+        step: 5,
+        previous: Some([-0.8, 0.6]),
+        speed: 1.0,
+        allowed: &[],
+        seed: 0,
+    };
     let u = ms.direction(&ctx);
     assert!(u[0] < -0.99, "{u:?}");
-    assert!(ms.last_iterations <= 20, "converges quickly: {}", ms.last_iterations);
+    assert!(
+        ms.last_iterations <= 20,
+        "converges quickly: {}",
+        ms.last_iterations
+    );
     // The right group alone wins when the window starts there.
-    let ctx = StepContext { previous: Some([1.0, 0.0]), ..ctx };
+    let ctx = StepContext {
+        previous: Some([1.0, 0.0]),
+        ..ctx
+    };
     assert!(ms.direction(&ctx)[0] > 0.99);
-    assert!(MeanShift::new(MeanShiftParams { window_deg: f64::NAN, ..Default::default() }).is_err());
+    assert!(
+        MeanShift::new(MeanShiftParams {
+            window_deg: f64::NAN,
+            ..Default::default()
+        })
+        .is_err()
+    );
 }
 
 #[test]
@@ -154,7 +252,11 @@ fn arrived_robots_may_leave_again_under_continue() {
     let plan = vec![[1.0, 0.0]; 40];
     for (arrival, expect) in [(Arrival::Absorb, 1), (Arrival::Continue, 0)] {
         let mut swarm = Swarm::new(&field, start.clone()).unwrap();
-        let p = SimParams { arrival, max_steps: 40, ..SimParams::default() };
+        let p = SimParams {
+            arrival,
+            max_steps: 40,
+            ..SimParams::default()
+        };
         let out = simulate(&field, &mut swarm, Driver::Plan(&plan), &p, |_, _, _| {}).unwrap();
         assert_eq!(out.reached, expect, "{arrival:?}");
     }

@@ -11,11 +11,16 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     let distance = crate::bench::distance_error(201);
     let rows = crate::bench::run(&args.sizes, args.repeats)?;
+    let robots: Vec<usize> = args.robots.clone();
+    let step_rows = crate::bench::steps(1024, &robots, &["lookahead", "mean-shift"], 9)?;
     if args.json {
-        let v = serde_json::json!({ "fields": rows, "distance_error": distance });
+        let v =
+            serde_json::json!({ "fields": rows, "distance_error": distance, "steps": step_rows });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!("{}", crate::bench::table(&rows));
+        println!();
+        print!("{}", crate::bench::step_table(&step_rows));
         println!(
             "\nintrinsic distance vs exact Euclidean distance, empty {0}×{0} square, source at the centre: max relative error {1:.2} %, mean {2:.2} %",
             distance.size,

@@ -10,9 +10,9 @@ use swarmsteer_io::RenderOptions;
 use super::field::{FIELD_FILES, compute};
 use super::run::{RUN_FILES, Simulated, simulate_run, write_reach_plot, write_run};
 use crate::cli::DemoArgs;
+use crate::output::OutputDir;
 use crate::scenario::builtin;
 use swarmsteer_core::steer::PolicySpec;
-use crate::output::OutputDir;
 
 /// The field variants shown for each map: (folder suffix, label, parameters).
 fn variants() -> Vec<(&'static str, &'static str, FieldParams)> {
@@ -158,7 +158,11 @@ fn steering(args: &DemoArgs) -> Result<()> {
             runs.push(run);
         }
         let refs: Vec<&Simulated> = runs.iter().collect();
-        write_reach_plot(&dir.join("reach.png"), &format!("{}: robots at the target", prep.name), &refs)?;
+        write_reach_plot(
+            &dir.join("reach.png"),
+            &format!("{}: robots at the target", prep.name),
+            &refs,
+        )?;
     }
     Ok(())
 }

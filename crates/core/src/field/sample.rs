@@ -11,6 +11,16 @@ use super::Field;
 use super::gradient::normalise;
 use crate::layout::box_offsets;
 
+/// Corners of a cell in up to 4 dimensions.
+const MAX_CORNERS: usize = 16;
+
+/// The usable corners of a cell.
+struct Corners {
+    index: [usize; MAX_CORNERS],
+    weight: [f64; MAX_CORNERS],
+    len: usize,
+}
+
 /// How to evaluate the field at a point between nodes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case", tag = "method")]
@@ -73,17 +83,20 @@ impl<const D: usize> Field<D> {
         if !self.distance[ni].is_finite() {
             return None;
         }
-        let (corners, weights) = self.cell_corners(p);
+        let c = self.cell_corners(p);
         let (mut s, mut w) = (0.0, 0.0);
-        for (i, wt) in corners.into_iter().zip(weights) {
+        for (&i, &wt) in c.index[..c.len].iter().zip(&c.weight[..c.len]) {
             s += wt * self.distance[i];
             w += wt;
         }
         Some(if w > 0.0 { s / w } else { self.distance[ni] })
     }
 
-    /// Padded indices of the usable corners of `p`'s cell with multilinear weights.
-    fn cell_corners(&self, p: [f64; D]) -> (Vec<usize>, Vec<f64>) {
+    /// The usable corners of `p`'s cell (padded indices) with multilinear weights:
+    /// the corners connected to the nearest one through usable corners of the cell.
+    /// No allocation: at most [`MAX_CORNERS`] corners (grids of up to 4 dimensions).
+    fn cell_corners(&self, p: [f64; D]) -> Corners {
+        assert!(D <= 4, "sampling supports grids of up to 4 dimensions");
         let layout = self.grid.layout();
         let mut base = [0isize; D];
         let mut frac = [0.0; D];
@@ -92,58 +105,87 @@ impl<const D: usize> Field<D> {
             frac[k] = p[k] - base[k] as f64;
         }
         let n = 1usize << D;
-        let corner = |m: usize| -> [isize; D] {
+        let mut index = [0usize; MAX_CORNERS];
+        let mut usable = [false; MAX_CORNERS];
+        for m in 0..n {
             let mut c = base;
             for (k, ck) in c.iter_mut().enumerate() {
                 *ck += ((m >> k) & 1) as isize;
             }
-            c
-        };
-        let usable: Vec<bool> = (0..n)
-            .map(|m| {
-                let c = corner(m);
-                layout.contains(c) && self.distance[layout.index_signed(c)].is_finite()
-            })
-            .collect();
-        let start = (0..D).fold(0usize, |m, k| m | (usize::from(frac[k] >= 0.5) << k));
-        // Corners connected to the nearest one through usable corners of the cell.
-        let mut reached = vec![false; n];
-        let mut stack = vec![start];
-        reached[start] = usable[start];
-        while let Some(m) = stack.pop() {
-            if !usable[m] {
-                continue;
+            if layout.contains(c) {
+                index[m] = layout.index_signed(c);
+                usable[m] = self.distance[index[m]].is_finite();
             }
+        }
+        let start = (0..D).fold(0usize, |m, k| m | (usize::from(frac[k] >= 0.5) << k));
+        let mut reached = [false; MAX_CORNERS];
+        let mut stack = [0usize; MAX_CORNERS];
+        let mut top = 0;
+        if usable[start] {
+            reached[start] = true;
+            stack[0] = start;
+            top = 1;
+        }
+        while top > 0 {
+            top -= 1;
+            let m = stack[top];
             for k in 0..D {
                 let o = m ^ (1 << k);
                 if usable[o] && !reached[o] {
                     reached[o] = true;
-                    stack.push(o);
+                    stack[top] = o;
+                    top += 1;
                 }
             }
         }
-        let mut idx = Vec::with_capacity(n);
-        let mut wts = Vec::with_capacity(n);
+        let mut out = Corners {
+            index: [0; MAX_CORNERS],
+            weight: [0.0; MAX_CORNERS],
+            len: 0,
+        };
         for m in (0..n).filter(|&m| reached[m]) {
-            let w: f64 = (0..D)
-                .map(|k| {
-                    if (m >> k) & 1 == 1 {
-                        frac[k]
-                    } else {
-                        1.0 - frac[k]
-                    }
-                })
-                .product();
-            idx.push(layout.index_signed(corner(m)));
-            wts.push(w);
+            let mut w = 1.0;
+            for (k, f) in frac.iter().enumerate() {
+                w *= if (m >> k) & 1 == 1 { *f } else { 1.0 - f };
+            }
+            out.index[out.len] = index[m];
+            out.weight[out.len] = w;
+            out.len += 1;
         }
-        (idx, wts)
+        out
+    }
+
+    /// Direction and remaining distance at `p` in one pass (what the steering needs per
+    /// robot): `(sample(p, Bilinear), distance_at_point(p))`.
+    pub fn sample_with_distance(&self, p: [f64; D]) -> Option<([f64; D], f64)> {
+        let near = self.grid.nearest_node(p)?;
+        let ni = self.grid.layout().index_signed(near);
+        if !self.distance[ni].is_finite() {
+            return None;
+        }
+        let c = self.cell_corners(p);
+        let (mut v, mut d, mut w) = ([0.0; D], 0.0, 0.0);
+        for (&i, &wt) in c.index[..c.len].iter().zip(&c.weight[..c.len]) {
+            for (vk, dk) in v.iter_mut().zip(self.direction[i]) {
+                *vk += wt * dk;
+            }
+            d += wt * self.distance[i];
+            w += wt;
+        }
+        let dist = if w > 0.0 { d / w } else { self.distance[ni] };
+        let at_node = (0..D).all(|k| p[k] == near[k] as f64);
+        let dir = if at_node || self.is_target[ni] {
+            self.direction[ni]
+        } else {
+            normalise(v).unwrap_or(self.direction[ni])
+        };
+        Some((dir, dist))
     }
 
     fn cell_blend(&self, p: [f64; D], weighted: bool) -> [f64; D] {
-        let (corners, weights) = self.cell_corners(p);
+        let c = self.cell_corners(p);
         let mut v = [0.0; D];
-        for (i, w) in corners.into_iter().zip(weights) {
+        for (&i, &w) in c.index[..c.len].iter().zip(&c.weight[..c.len]) {
             let w = if weighted { w } else { 1.0 };
             for (vk, dk) in v.iter_mut().zip(self.direction[i]) {
                 *vk += w * dk;

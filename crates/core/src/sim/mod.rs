@@ -242,11 +242,18 @@ pub fn agents<const D: usize>(
         .map(|&i| {
             let p = swarm.positions[i];
             let on_boundary = grid.nearest_node(p).is_some_and(|c| grid.is_boundary(c));
+            let (desired, remaining) = match sampling {
+                Sampling::Bilinear => field.sample_with_distance(p).unwrap_or(([0.0; D], 0.0)),
+                _ => (
+                    field.sample(p, sampling).unwrap_or([0.0; D]),
+                    field.distance_at_point(p).unwrap_or(0.0),
+                ),
+            };
             Agent {
                 index: i,
                 position: p,
-                desired: field.sample(p, sampling).unwrap_or([0.0; D]),
-                remaining: field.distance_at_point(p).unwrap_or(0.0),
+                desired,
+                remaining,
                 initial: swarm.initial[i],
                 on_boundary,
             }

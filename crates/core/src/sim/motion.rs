@@ -118,7 +118,7 @@ mod tests {
             assert!(q[0] < 4.5 && g.point_is_free(q), "{q:?}");
         }
         // Free moves are exact.
-        assert_eq!(slide(&g, [1.0, 1.0], [2.0, 0.5]), [3.0, 1.5]);
+        assert_eq!(slide(&g, [1.0, 1.0], [2.0, 0.25]), [3.0, 1.25]);
     }
 
     #[test]

@@ -67,7 +67,7 @@ impl Default for LookaheadParams {
 pub struct Lookahead {
     params: LookaheadParams,
     /// The direction being held and the step it was chosen at.
-    held: Option<([f64; 8], usize)>,
+    held: Option<(Vec<f64>, usize)>,
     /// Progress bookkeeping: (agents, mean remaining distance, step) at the last
     /// sign of progress.
     progress: Option<(usize, f64, usize)>,
@@ -160,10 +160,10 @@ impl<const D: usize> Policy<D> for Lookahead {
             }
             Some(_) => {}
         }
-        if let Some((u, at)) = self.held {
-            if ctx.step < at + self.params.replan_every && D <= 8 {
+        if let Some((u, at)) = &self.held {
+            if ctx.step < at + self.params.replan_every && u.len() == D {
                 let mut out = [0.0; D];
-                out.copy_from_slice(&u[..D]);
+                out.copy_from_slice(u);
                 return out;
             }
         }
@@ -229,11 +229,7 @@ impl<const D: usize> Policy<D> for Lookahead {
             )
             .0;
         let u = cands[best];
-        if D <= 8 {
-            let mut store = [0.0; 8];
-            store[..D].copy_from_slice(&u);
-            self.held = Some((store, ctx.step));
-        }
+        self.held = Some((u.to_vec(), ctx.step));
         u
     }
 }

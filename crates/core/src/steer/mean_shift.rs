@@ -2,6 +2,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{Agent, Policy, StepContext, angle, unit};
@@ -138,18 +139,36 @@ impl<const D: usize> Policy<D> for MeanShift {
         self.last_iterations = 0;
         for _ in 0..self.params.max_iterations {
             self.last_iterations += 1;
+            // Weighted sum over the window, in fixed chunks added in order
+            // (deterministic with any thread count).
+            let window = self.window;
+            let this = &*self;
+            let partial: Vec<([f64; D], f64)> = movers
+                .par_chunks(4096)
+                .map(|chunk| {
+                    let mut sum = [0.0; D];
+                    let mut wsum = 0.0;
+                    for a in chunk {
+                        let theta = angle(&a.desired, &mean);
+                        if theta > window {
+                            continue;
+                        }
+                        let k = this.kernel(a, theta);
+                        for j in 0..D {
+                            sum[j] += k * a.desired[j];
+                        }
+                        wsum += k;
+                    }
+                    (sum, wsum)
+                })
+                .collect();
             let mut sum = [0.0; D];
             let mut wsum = 0.0;
-            for a in &movers {
-                let theta = angle(&a.desired, &mean);
-                if theta > self.window {
-                    continue;
-                }
-                let k = self.kernel(a, theta);
+            for (s, w) in partial {
                 for j in 0..D {
-                    sum[j] += k * a.desired[j];
+                    sum[j] += s[j];
                 }
-                wsum += k;
+                wsum += w;
             }
             if wsum == 0.0 {
                 mean = farthest(agents).unwrap_or(mean);

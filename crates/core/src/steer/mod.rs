@@ -2,13 +2,14 @@
 //! common actuating direction of a time step.
 //!
 //! Every policy implements [`Policy`] and is chosen by name with [`PolicySpec`]:
-//! * `mean-shift` — the paper's method (Eq. 8–11), [`MeanShift`];
+//! * `mean-shift` (default) — the paper's method (Eq. 8–11), [`MeanShift`];
 //! * `average` — the naive mean of all desired directions, [`Average`];
 //! * `farthest` — the desired direction of the robot farthest from the target, [`Farthest`];
-//! * `lookahead` (default) — our policy, [`Lookahead`]: it tries a fan of candidate
-//!   directions on a sample of the swarm for a short horizon, with the same wall
-//!   sliding as the simulation, and takes the one that leaves the least remaining
-//!   geodesic distance.
+//! * `lookahead` (experimental) — our policy, [`Lookahead`]: it tries a fan of
+//!   candidate directions on a sample of the swarm for a short horizon, with the same
+//!   wall sliding as the simulation, and takes the one that leaves the least remaining
+//!   geodesic distance. Faster than mean-shift on branching and open maps without
+//!   noise, slower on long channels and fragile under noise: not yet the default.
 
 mod average;
 mod farthest;
@@ -74,25 +75,25 @@ pub trait Policy<const D: usize>: Send {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "name", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum PolicySpec {
-    /// The paper's mean-shift.
+    /// The paper's mean-shift (default).
     MeanShift(#[serde(default)] MeanShiftParams),
     /// Naive average.
     Average,
     /// Farthest robot first.
     Farthest,
-    /// Look-ahead over candidate directions (default).
+    /// Look-ahead over candidate directions (experimental).
     Lookahead(#[serde(default)] LookaheadParams),
 }
 
 impl Default for PolicySpec {
     fn default() -> Self {
-        Self::Lookahead(LookaheadParams::default())
+        Self::MeanShift(MeanShiftParams::default())
     }
 }
 
 impl PolicySpec {
     /// Names accepted by [`PolicySpec::from_name`].
-    pub const NAMES: [&'static str; 4] = ["lookahead", "mean-shift", "average", "farthest"];
+    pub const NAMES: [&'static str; 4] = ["mean-shift", "lookahead", "average", "farthest"];
 
     /// The policy with default parameters for `name`.
     ///
