@@ -114,7 +114,7 @@ pub struct RunArgs {
     /// Scenario file (.json interchange format or .toml).
     #[arg(value_name = "SCENARIO")]
     pub scenario: PathBuf,
-    /// Policy: mean-shift, lookahead, average, farthest, or all [default: the
+    /// Policy: mean-shift, lookahead, shepherd, average, farthest, or all [default: the
     /// scenario's [policy], else mean-shift].
     #[arg(long, value_name = "NAME")]
     pub policy: Option<String>,
@@ -207,7 +207,7 @@ pub struct ControlArgs {
     /// The field.
     #[command(flatten)]
     pub field: FieldOptions,
-    /// Policy: mean-shift, lookahead, average or farthest.
+    /// Policy: mean-shift, lookahead, shepherd, average or farthest.
     #[arg(long, default_value = "mean-shift", value_name = "NAME")]
     pub policy: String,
     /// Distance the robots move per step, pixels (used by the look-ahead).

@@ -450,7 +450,10 @@ fn run_all_policies_on_a_shared_scenario() {
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let reports = v.as_array().unwrap();
-    assert_eq!(reports.len(), 4);
+    assert_eq!(
+        reports.len(),
+        swarmsteer_core::steer::PolicySpec::NAMES.len()
+    );
     let by = |name: &str| {
         reports
             .iter()
@@ -462,7 +465,7 @@ fn run_all_policies_on_a_shared_scenario() {
     assert_eq!(by("mean-shift")["reached_fraction"], 1.0);
     assert!(by("lookahead")["steps_to_100"].as_u64() < by("mean-shift")["steps_to_100"].as_u64());
     assert_eq!(by("average")["reached"], 0, "the paper's straw man");
-    for p in ["lookahead", "mean-shift", "average", "farthest"] {
+    for p in swarmsteer_core::steer::PolicySpec::NAMES {
         assert!(out.join(p).join("plan.csv").exists());
         assert!(!out.join(p).join("swarm.gif").exists(), "--no-gif");
     }

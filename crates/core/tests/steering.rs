@@ -261,3 +261,70 @@ fn arrived_robots_may_leave_again_under_continue() {
         assert_eq!(out.reached, expect, "{arrival:?}");
     }
 }
+
+#[test]
+fn the_escort_rule_takes_over_after_the_patience_runs_out() {
+    use swarmsteer_core::steer::{Agent, EscortParams, Escorted};
+    struct Stuck;
+    impl Policy<2> for Stuck {
+        fn name(&self) -> &'static str {
+            "stuck"
+        }
+        fn direction(&mut self, _: &StepContext<'_, 2>) -> [f64; 2] {
+            [0.0, -1.0]
+        }
+    }
+    let field = branch_field();
+    let agent = |index, remaining, desired| Agent {
+        index,
+        position: [100.0, 160.0],
+        desired,
+        remaining,
+        initial: 200.0,
+        on_boundary: false,
+    };
+    let agents = [
+        agent(0, 80.0, [1.0, 0.0]),
+        agent(1, 30.0, [-1.0, 0.0]),
+        agent(2, 50.0, [0.0, 1.0]),
+    ];
+    let mut p = Escorted::new(Box::new(Stuck), EscortParams { patience: 10 });
+    for step in 0..10 {
+        let ctx = StepContext {
+            field: &field,
+            agents: &agents,
+            step,
+            previous: None,
+            speed: 1.0,
+            allowed: &[],
+            seed: 0,
+        };
+        assert_eq!(
+            p.direction(&ctx),
+            [0.0, -1.0],
+            "the wrapped policy while it has patience (step {step})"
+        );
+    }
+    let ctx = StepContext {
+        field: &field,
+        agents: &agents,
+        step: 10,
+        previous: None,
+        speed: 1.0,
+        allowed: &[],
+        seed: 0,
+    };
+    assert_eq!(
+        p.direction(&ctx),
+        [-1.0, 0.0],
+        "escorts the robot nearest to the target"
+    );
+    // Once that robot has arrived (it is no longer an agent), the wrapped policy resumes.
+    let rest = [agents[0], agents[2]];
+    let ctx = StepContext {
+        agents: &rest,
+        step: 11,
+        ..ctx
+    };
+    assert_eq!(p.direction(&ctx), [0.0, -1.0]);
+}

@@ -121,7 +121,10 @@ impl<const D: usize> Field<D> {
         let mut reached = [false; MAX_CORNERS];
         let mut stack = [0usize; MAX_CORNERS];
         let mut top = 0;
-        if usable[start] {
+        if usable[..n].iter().all(|&u| u) {
+            // The common case, a cell away from walls: every corner counts.
+            reached[..n].fill(true);
+        } else if usable[start] {
             reached[start] = true;
             stack[0] = start;
             top = 1;

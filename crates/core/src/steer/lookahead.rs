@@ -40,13 +40,6 @@ pub struct LookaheadParams {
     /// Penalty per radian of turn from the previous direction, in units of one
     /// step's travel.
     pub turn_penalty: f64,
-    /// Steps without progress (no arrival, mean remaining distance not down by
-    /// 1 %) after which the policy escorts single robots home: it follows the
-    /// desired direction of the robot nearest to the target until that robot has
-    /// arrived (or for at most twice its remaining distance), then looks ahead again.
-    /// Serving one robot at a time always ends with that robot home, so no robot is
-    /// left behind for good. 0 disables escorting.
-    pub patience: usize,
 }
 
 impl Default for LookaheadParams {
@@ -57,7 +50,6 @@ impl Default for LookaheadParams {
             sample: 128,
             replan_every: 4,
             turn_penalty: 0.05,
-            patience: 100,
         }
     }
 }
@@ -68,11 +60,6 @@ pub struct Lookahead {
     params: LookaheadParams,
     /// The direction being held and the step it was chosen at.
     held: Option<(Vec<f64>, usize)>,
-    /// Progress bookkeeping: (agents, mean remaining distance, step) at the last
-    /// sign of progress.
-    progress: Option<(usize, f64, usize)>,
-    /// The robot being escorted and the step at which escorting gives up.
-    escort: Option<(usize, usize)>,
 }
 
 impl Lookahead {
@@ -103,12 +90,7 @@ impl Lookahead {
         let mut params = params;
         params.horizons.sort_unstable();
         params.horizons.dedup();
-        Ok(Self {
-            params,
-            held: None,
-            progress: None,
-            escort: None,
-        })
+        Ok(Self { params, held: None })
     }
 }
 
@@ -121,44 +103,6 @@ impl<const D: usize> Policy<D> for Lookahead {
         let agents = ctx.agents;
         if agents.is_empty() {
             return ctx.previous.unwrap_or([0.0; D]);
-        }
-        // Escorting one robot home?
-        if let Some((robot, until)) = self.escort {
-            match agents.iter().find(|a| a.index == robot) {
-                Some(a) if ctx.step < until && a.desired.iter().any(|&x| x != 0.0) => {
-                    return a.desired;
-                }
-                _ => {
-                    self.escort = None;
-                    self.progress = None;
-                    self.held = None;
-                }
-            }
-        }
-        let mean = agents.iter().map(|a| a.remaining).sum::<f64>() / agents.len() as f64;
-        match self.progress {
-            Some((count, best, _)) if agents.len() < count || mean < 0.99 * best => {
-                self.progress = Some((agents.len(), mean, ctx.step));
-            }
-            None => self.progress = Some((agents.len(), mean, ctx.step)),
-            Some((_, _, since))
-                if self.params.patience > 0 && ctx.step >= since + self.params.patience =>
-            {
-                let near = agents
-                    .iter()
-                    .filter(|a| a.desired.iter().any(|&x| x != 0.0))
-                    .min_by(|a, b| {
-                        a.remaining
-                            .total_cmp(&b.remaining)
-                            .then(a.index.cmp(&b.index))
-                    });
-                if let Some(a) = near {
-                    let budget = (2.0 * a.remaining / ctx.speed) as usize + 50;
-                    self.escort = Some((a.index, ctx.step + budget));
-                    return a.desired;
-                }
-            }
-            Some(_) => {}
         }
         if let Some((u, at)) = &self.held {
             if ctx.step < at + self.params.replan_every && u.len() == D {

@@ -5,6 +5,9 @@
 //! * `mean-shift` (default) — the paper's method (Eq. 8–11), [`MeanShift`];
 //! * `average` — the naive mean of all desired directions, [`Average`];
 //! * `farthest` — the desired direction of the robot farthest from the target, [`Farthest`];
+//! * `shepherd` (experimental) — mean-shift with the escort rule of [`Escorted`]: after
+//!   50 steps without progress, the robot nearest to the target is escorted home on
+//!   its own desired direction, then mean-shift resumes;
 //! * `lookahead` (experimental) — our policy, [`Lookahead`]: it tries a fan of
 //!   candidate directions on a sample of the swarm for a short horizon, with the same
 //!   wall sliding as the simulation, and takes the one that leaves the least remaining
@@ -12,6 +15,7 @@
 //!   noise, slower on long channels and fragile under noise: not yet the default.
 
 mod average;
+mod escort;
 mod farthest;
 mod lookahead;
 mod mean_shift;
@@ -19,6 +23,7 @@ mod mean_shift;
 use serde::{Deserialize, Serialize};
 
 pub use average::Average;
+pub use escort::{EscortParams, Escorted};
 pub use farthest::Farthest;
 pub use lookahead::{Lookahead, LookaheadParams};
 pub use mean_shift::{MeanShift, MeanShiftParams};
@@ -83,6 +88,8 @@ pub enum PolicySpec {
     Farthest,
     /// Look-ahead over candidate directions (experimental).
     Lookahead(#[serde(default)] LookaheadParams),
+    /// Mean-shift with the escort rule (experimental).
+    Shepherd(#[serde(default)] EscortParams),
 }
 
 impl Default for PolicySpec {
@@ -93,7 +100,8 @@ impl Default for PolicySpec {
 
 impl PolicySpec {
     /// Names accepted by [`PolicySpec::from_name`].
-    pub const NAMES: [&'static str; 4] = ["mean-shift", "lookahead", "average", "farthest"];
+    pub const NAMES: [&'static str; 5] =
+        ["shepherd", "mean-shift", "lookahead", "average", "farthest"];
 
     /// The policy with default parameters for `name`.
     ///
@@ -105,6 +113,7 @@ impl PolicySpec {
             "average" => Self::Average,
             "farthest" => Self::Farthest,
             "lookahead" => Self::Lookahead(LookaheadParams::default()),
+            "shepherd" => Self::Shepherd(EscortParams::default()),
             _ => {
                 return Err(CoreError::UnknownPolicy {
                     name: name.to_string(),
@@ -120,6 +129,7 @@ impl PolicySpec {
             Self::Average => "average",
             Self::Farthest => "farthest",
             Self::Lookahead(_) => "lookahead",
+            Self::Shepherd(_) => "shepherd",
         }
     }
 
@@ -133,6 +143,10 @@ impl PolicySpec {
             Self::Average => Box::new(Average),
             Self::Farthest => Box::new(Farthest),
             Self::Lookahead(p) => Box::new(Lookahead::new(p.clone())?),
+            Self::Shepherd(p) => Box::new(Escorted::new(
+                Box::new(MeanShift::new(MeanShiftParams::default())?),
+                *p,
+            )),
         })
     }
 }
