@@ -108,16 +108,9 @@ pub struct SimOverrides {
     pub max_steps: Option<usize>,
 }
 
-/// `swarmsteer run`.
+/// Where and how a run's results are written.
 #[derive(Debug, Clone, Args)]
-pub struct RunArgs {
-    /// Scenario file (.json interchange format or .toml).
-    #[arg(value_name = "SCENARIO")]
-    pub scenario: PathBuf,
-    /// Policy: mean-shift, lookahead, shepherd, average, farthest, or all [default: the
-    /// scenario's [policy], else mean-shift].
-    #[arg(long, value_name = "NAME")]
-    pub policy: Option<String>,
+pub struct RunOutput {
     /// Output folder for plan.csv, report.json, reach.png, swarm.gif (one subfolder
     /// per policy with --policy all). Without it nothing is written.
     #[arg(long, value_name = "DIR")]
@@ -131,6 +124,21 @@ pub struct RunArgs {
     /// Print the report(s) as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `swarmsteer run`.
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    /// Scenario file (.json interchange format or .toml).
+    #[arg(value_name = "SCENARIO")]
+    pub scenario: PathBuf,
+    /// Policy: mean-shift, lookahead, shepherd, average, farthest, or all [default: the
+    /// scenario's [policy], else mean-shift].
+    #[arg(long, value_name = "NAME")]
+    pub policy: Option<String>,
+    /// Outputs.
+    #[command(flatten)]
+    pub output: RunOutput,
     /// Overrides.
     #[command(flatten)]
     pub sim: SimOverrides,
@@ -145,18 +153,9 @@ pub struct ReplayArgs {
     /// Plan to apply (plan.csv from `run`: step,angle_rad,ux,uy).
     #[arg(value_name = "PLAN")]
     pub plan: PathBuf,
-    /// Output folder for report.json, reach.png, swarm.gif.
-    #[arg(long, value_name = "DIR")]
-    pub out: Option<PathBuf>,
-    /// Overwrite existing output files.
-    #[arg(long)]
-    pub force: bool,
-    /// Do not write swarm.gif.
-    #[arg(long)]
-    pub no_gif: bool,
-    /// Print the report as JSON on stdout.
-    #[arg(long)]
-    pub json: bool,
+    /// Outputs (report.json, reach.png, swarm.gif).
+    #[command(flatten)]
+    pub output: RunOutput,
     /// Overrides.
     #[command(flatten)]
     pub sim: SimOverrides,

@@ -29,6 +29,9 @@ mod render;
 pub mod scenario;
 
 pub use error::IoError;
+/// The image types of the rendering API (`RgbImage`), re-exported so callers need no
+/// direct dependency on `image`.
+pub use image::RgbImage;
 pub use map::{LoadOptions, MapImage, load_map, parse_csv_map};
 pub use npy::{read_npy_f64, write_npy_f64};
 pub use render::{

@@ -156,6 +156,23 @@ pub fn write_outputs(
     write_npy_f64(&out.file("phi.npy"), &[h, w], &phi)?;
     write_npy_f64(&out.file("distance.npy"), &[h, w], &dist)?;
     write_npy_f64(&out.file("direction.npy"), &[h, w, 2], &flat)?;
+    let img = picture(field, &phi, &dir, render)?;
+    save_png(&out.file("field.png"), &img)?;
+    Ok(FIELD_FILES
+        .iter()
+        .map(|f| out.file(f).display().to_string())
+        .collect())
+}
+
+/// The field picture of `field` (φ and directions as returned by its `*_array`
+/// methods, passed in so that callers who already have them do not recompute).
+pub fn picture(
+    field: &Field<2>,
+    phi: &[f64],
+    dir: &[[f64; 2]],
+    render: &RenderOptions,
+) -> Result<swarmsteer_io::RgbImage> {
+    let [w, h] = field.grid().shape();
     let free: Vec<bool> = field
         .grid()
         .layout()
@@ -164,17 +181,12 @@ pub fn write_outputs(
         width: w,
         height: h,
         free: &free,
-        phi: &phi,
-        direction: &dir,
+        phi,
+        direction: dir,
         target: field.target().position,
         target_radius: field.target().radius,
     };
-    let img = render_field(&view, render)?;
-    save_png(&out.file("field.png"), &img)?;
-    Ok(FIELD_FILES
-        .iter()
-        .map(|f| out.file(f).display().to_string())
-        .collect())
+    Ok(render_field(&view, render)?)
 }
 
 /// Solve, optionally trace streamlines, write, and report.

@@ -11,8 +11,8 @@ use swarmsteer_core::sim::{
 };
 use swarmsteer_core::steer::PolicySpec;
 use swarmsteer_io::{
-    AnimationOptions, RenderOptions, RobotMark, Series, SwarmFrame, render_field,
-    render_reach_plot, save_png, write_swarm_gif,
+    AnimationOptions, RenderOptions, RobotMark, Series, SwarmFrame, render_reach_plot, save_png,
+    write_swarm_gif,
 };
 
 use crate::cli::{ArrivalArg, ReplayArgs, RunArgs, SimOverrides};
@@ -303,24 +303,13 @@ pub fn write_run(prep: &Prepared, run: &Simulated, out: &OutputDir, gif: bool) -
 /// Write the animation of a run over the field picture.
 pub fn write_gif(prep: &Prepared, run: &Simulated, path: &Path) -> Result<()> {
     let [w, h] = prep.field.grid().shape();
-    let phi = prep.field.phi_array();
-    let dir = prep.field.direction_array();
-    let free = prep
-        .field
-        .grid()
-        .layout()
-        .unpad_array(prep.field.grid().free_padded());
     let render = RenderOptions::default();
-    let view = swarmsteer_io::FieldView {
-        width: w,
-        height: h,
-        free: &free,
-        phi: &phi,
-        direction: &dir,
-        target: prep.field.target().position,
-        target_radius: prep.field.target().radius,
-    };
-    let bg = render_field(&view, &render)?;
+    let bg = super::field::picture(
+        &prep.field,
+        &prep.field.phi_array(),
+        &prep.field.direction_array(),
+        &render,
+    )?;
     write_swarm_gif(
         path,
         &bg,
@@ -396,10 +385,10 @@ pub fn run(args: &RunArgs) -> Result<()> {
             PolicySpec::from_name(name)?
         }],
     };
-    let gif = prep.output.gif && !args.no_gif;
+    let gif = prep.output.gif && !args.output.no_gif;
     let several = policies.len() > 1;
     // Check the output folders before the (possibly long) runs.
-    let outs: Option<Vec<OutputDir>> = match &args.out {
+    let outs: Option<Vec<OutputDir>> = match &args.output.out {
         None => None,
         Some(dir) => {
             let mut v = Vec::new();
@@ -409,9 +398,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 } else {
                     dir.clone()
                 };
-                v.push(OutputDir::prepare(&d, &RUN_FILES, args.force)?);
+                v.push(OutputDir::prepare(&d, &RUN_FILES, args.output.force)?);
             }
-            OutputDir::prepare(dir, &["reach.png"], args.force)?;
+            OutputDir::prepare(dir, &["reach.png"], args.output.force)?;
             Some(v)
         }
     };
@@ -425,7 +414,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
             prep.output.frames,
         )?);
     }
-    if let (Some(outs), Some(dir)) = (&outs, &args.out) {
+    if let (Some(outs), Some(dir)) = (&outs, &args.output.out) {
         for (r, o) in runs.iter().zip(outs) {
             write_run(&prep, r, o, gif)?;
         }
@@ -438,7 +427,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     let reports: Vec<RunReport> = runs.into_iter().map(|r| r.report).collect();
     warn_unreachable(&reports);
-    if args.json {
+    if args.output.json {
         let v = if several {
             serde_json::to_value(&reports)?
         } else {
@@ -447,7 +436,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print_table(&reports);
-        if let Some(dir) = &args.out {
+        if let Some(dir) = &args.output.out {
             println!(
                 "wrote plans, reports{} and reach.png to {}",
                 if gif { ", animations" } else { "" },
@@ -475,12 +464,12 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
     if args.sim.max_steps.is_none() {
         prep.sim.max_steps = plan.len();
     }
-    let gif = prep.output.gif && !args.no_gif;
-    let out = match &args.out {
+    let gif = prep.output.gif && !args.output.no_gif;
+    let out = match &args.output.out {
         Some(d) => Some(OutputDir::prepare(
             d,
             &["report.json", "swarm.gif", "reach.png"],
-            args.force,
+            args.output.force,
         )?),
         None => None,
     };
@@ -500,7 +489,7 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
         )?;
     }
     warn_unreachable(std::slice::from_ref(&run.report));
-    if args.json {
+    if args.output.json {
         println!("{}", serde_json::to_string_pretty(&run.report)?);
     } else {
         print_table(std::slice::from_ref(&run.report));
