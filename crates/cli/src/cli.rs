@@ -133,7 +133,7 @@ pub struct RunArgs {
     #[arg(value_name = "SCENARIO")]
     pub scenario: PathBuf,
     /// Policy: mean-shift, lookahead, shepherd, average, farthest, or all [default: the
-    /// scenario's [policy], else mean-shift].
+    /// scenario's `[policy]` section, else mean-shift].
     #[arg(long, value_name = "NAME")]
     pub policy: Option<String>,
     /// Outputs.

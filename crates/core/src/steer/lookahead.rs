@@ -1,20 +1,24 @@
-//! Our default policy: short look-ahead over candidate directions.
+//! An experimental policy: look-ahead over candidate directions.
 //!
 //! Why the paper's mean-shift strands robots: it follows the *majority* (weighted to
 //! the leaders) of the desired directions, and a robot whose desired direction is
 //! outside the 60° window of that majority is simply pushed along with it — into the
 //! pocket behind an obstacle, to the far wall of a side branch — where its desired
-//! direction stays out of the window for good: it is never served again. The
-//! look-ahead instead asks what each candidate direction actually *does* to the swarm,
-//! walls included: it moves a sample of the robots `horizon` steps along the candidate
-//! with the simulation's own wall sliding and scores the candidate by the remaining
-//! intrinsic distance δ summed over the sample (an arrived robot counts 0). Because δ
-//! is the geodesic distance, a robot in a pocket gains by leaving it the right way, and
-//! robots pinned against a wall lose nothing; so the swarm is gathered against walls
-//! and drained towards the target, stragglers are served as soon as they weigh more
-//! than the robots already on their way, and nobody is forgotten. A small penalty on
-//! turning keeps the plan smooth. With a discrete actuator the candidates are exactly
-//! the allowed directions.
+//! direction may stay out of the window for good. The look-ahead instead asks what
+//! each candidate direction actually *does* to the swarm, walls included: it moves a
+//! sample of the robots along the candidate for each of the `horizons` with the
+//! simulation's own wall sliding and scores the candidate by the mean remaining
+//! intrinsic distance δ of the sample (an arrived robot counts 0) at the best of those
+//! horizons. Because δ is the geodesic distance, a robot in a pocket gains by leaving
+//! it the right way, and robots pinned against a wall lose nothing, so the swarm is
+//! gathered against walls and drained towards the target. A small penalty on turning
+//! keeps the plan smooth; with a discrete actuator the candidates are exactly the
+//! allowed directions.
+//!
+//! Measured limits (see the README): faster than mean-shift on the branch map and far
+//! better on the open map with obstacles, but slower in long serpentine channels (it
+//! waits for the tail of the swarm at every bend) and fragile under noise there; hence
+//! not the default.
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
