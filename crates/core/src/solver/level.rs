@@ -136,7 +136,8 @@ impl<const D: usize> Level<D> {
 
     /// Chebyshev polynomial smoothing of `A x = b` with Jacobi scaling, `degree`
     /// matrix products, targeting the eigenvalues of D⁻¹A in `[lmax/ratio, lmax]`.
-    /// `x` is updated in place (taken as zero when `zero`). The same polynomial is
+    /// `x` is updated in place (taken as zero when `zero`, and then entirely
+    /// overwritten, padding included, so it need not be cleared). The same polynomial is
     /// applied before and after the coarse correction, which keeps the V-cycle
     /// symmetric (a valid CG preconditioner).
     pub(crate) fn smooth(
@@ -154,6 +155,11 @@ impl<const D: usize> Level<D> {
         let sigma = theta / delta;
         let mut rho = 1.0 / sigma;
         // d = D⁻¹ r / θ with r = b − A x
+        if zero && degree == 1 {
+            // Plain damped Jacobi from zero: one pass.
+            zip2(x, b, &self.dinv, |x, b, di| *x = b * di / theta);
+            return;
+        }
         if zero {
             zip2(&mut s.d, b, &self.dinv, |d, b, di| *d = b * di / theta);
             if degree > 1 {

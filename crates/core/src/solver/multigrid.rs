@@ -151,7 +151,6 @@ impl<const D: usize> Hierarchy<D> {
     /// One V-cycle: `z ≈ A⁻¹ r` on the finest level.
     fn vcycle(&self, fine: &Level<D>, r: &[f64], z: &mut [f64], work: &mut Work) {
         let Smoothing { degree, ratio, .. } = self.smoothing;
-        z.fill(0.0);
         fine.smooth(r, z, true, &mut work.fine, degree, ratio);
         fine.apply(z, Some(r), &mut work.fine.r);
         let residual = std::mem::take(&mut work.fine.r);
@@ -173,8 +172,10 @@ impl<const D: usize> Hierarchy<D> {
         {
             let w = &mut work.levels[l];
             restrict(above, level, rf, &mut w.b);
-            w.x.fill(0.0);
         }
+        // No clearing of `w.x`: the coarsest solve overwrites every unknown (and
+        // nothing else is ever written there), and the zero-start smoothing below
+        // overwrites the whole vector.
         if l + 1 == self.coarse.len() {
             let w = &mut work.levels[l];
             self.bottom.solve(&w.b, &mut w.x);
