@@ -35,7 +35,7 @@ pub enum Command {
     Control(ControlArgs),
     /// Run the built-in demo (no input files needed) and write its pictures.
     Demo(DemoArgs),
-    /// Time the field computation on generated maps and print a table.
+    /// Time field solves and simulation steps on generated maps and print tables.
     Bench(BenchArgs),
 }
 
