@@ -88,6 +88,37 @@ pub enum CoreError {
         /// The region [x0, y0, x1, y1].
         region: Vec<f64>,
     },
+    /// No robot-model preset has this name.
+    #[error("unknown preset '{name}' (known: {known})")]
+    UnknownPreset {
+        /// The name given.
+        name: String,
+        /// The known names.
+        known: String,
+    },
+    /// A field command is beyond what the rig can produce.
+    #[error(
+        "step {step} (t = {t_s} s): coil axis {axis}: {quantity} {value:.4} {unit} exceeds the limit {limit} {unit}"
+    )]
+    ActuatorLimit {
+        /// Step of the plan (0-based).
+        step: usize,
+        /// Time stamp, seconds.
+        t_s: f64,
+        /// Coil axis, `x`, `y` or `z`.
+        axis: char,
+        /// `field` or `current`.
+        quantity: &'static str,
+        /// The commanded value (signed).
+        value: f64,
+        /// The limit (magnitude).
+        limit: f64,
+        /// `mT` or `A`.
+        unit: &'static str,
+    },
+    /// The actuator configuration cannot be used.
+    #[error("actuator: {0}")]
+    Actuator(String),
     /// A linear solver failed.
     #[error("the {solver} solver failed: {reason}")]
     SolverFailed {

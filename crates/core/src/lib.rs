@@ -31,6 +31,7 @@
 //! assert!(field.stats().residual < 1e-8);
 //! ```
 
+pub mod actuation;
 pub mod distance;
 pub mod error;
 pub mod field;

@@ -97,6 +97,7 @@ fn mark(s: RobotState) -> RobotMark {
         RobotState::Active => RobotMark::Active,
         RobotState::Arrived => RobotMark::Arrived,
         RobotState::Unreachable => RobotMark::Left,
+        RobotState::Stuck => RobotMark::Stuck,
     }
 }
 

@@ -1,23 +1,32 @@
 //! Simulating the swarm under a sequence of common directions.
 //!
-//! Every step each robot that takes part moves by `speed` along the common unit
-//! direction, plus optional Gaussian noise (σ per axis per step, from a generator
-//! seeded by the run's seed, the step and the robot, so results do not depend on the
-//! thread count), sliding along walls ([`slide`]). A robot has arrived when it is
-//! within the target radius of the target (or its nearest node is a target node).
+//! Every step each robot that takes part moves by `speed` (times its own speed factor,
+//! see [`RobotModel`]) along the common unit direction (or at the model's offset angle
+//! to it), plus optional Gaussian noise — Brownian motion, σ per axis per step, from a
+//! generator seeded by the run's seed, the step and the robot, so results do not
+//! depend on the thread count — sliding along walls ([`slide`]). A robot has arrived
+//! when it is within the target radius of the target (or its nearest node is a target
+//! node). A robot that sticks (see [`RobotModel`]) stays where it is for good and
+//! leaves the steering: the tracker sees it no longer moves.
+//!
+//! [`run_trials`] repeats a run with many seeds in parallel (Monte Carlo).
 
 mod motion;
+mod random;
+mod robots;
 mod spawn;
+mod trials;
 
 use std::time::Instant;
 
-use rand::{Rng, SeedableRng};
-use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use motion::slide;
+pub use random::trial_seed;
+pub use robots::{PRESETS, Preset, Response, RobotModel};
 pub use spawn::spawn_in_regions;
+pub use trials::{Summary, TrialDriver, reach_band, run_trials};
 
 use crate::error::{CoreError, non_negative, positive};
 use crate::field::{Field, Sampling};
@@ -45,6 +54,8 @@ pub enum RobotState {
     Arrived,
     /// Not connected to the target: reported and left out.
     Unreachable,
+    /// Stuck to the substrate for good (see [`RobotModel`]).
+    Stuck,
 }
 
 /// Simulation settings; `Default`: speed 1 px/step, no noise, absorb, 4000 steps.
@@ -66,6 +77,8 @@ pub struct SimParams {
     pub directions: Option<usize>,
     /// How the field is sampled at the robots.
     pub sampling: Sampling,
+    /// How real robots differ from ideal ones (the `[robots]` section).
+    pub robots: RobotModel,
 }
 
 impl Default for SimParams {
@@ -78,6 +91,7 @@ impl Default for SimParams {
             arrival: Arrival::Absorb,
             directions: None,
             sampling: Sampling::Bilinear,
+            robots: RobotModel::default(),
         }
     }
 }
@@ -97,6 +111,7 @@ impl SimParams {
                 reason: "must be at least 1",
             });
         }
+        self.robots.validate()?;
         if let Some(n) = self.directions {
             if n < 2 {
                 return Err(CoreError::InvalidParameter {
@@ -119,6 +134,9 @@ pub struct Swarm<const D: usize> {
     pub states: Vec<RobotState>,
     /// Intrinsic distance from each robot's start (s_i⁰).
     pub initial: Vec<f64>,
+    /// Each robot's speed factor (1 for ideal robots; set by [`simulate`] from the
+    /// robot model).
+    pub speed: Vec<f64>,
 }
 
 impl<const D: usize> Swarm<D> {
@@ -154,11 +172,20 @@ impl<const D: usize> Swarm<D> {
                 }
             }
         }
+        let speed = vec![1.0; positions.len()];
         Ok(Self {
             positions,
             states,
             initial,
+            speed,
         })
+    }
+
+    /// Draw every robot's speed factor from `model` for a run with `seed`.
+    pub fn assign_speeds(&mut self, model: &RobotModel, seed: u64) {
+        for (i, f) in self.speed.iter_mut().enumerate() {
+            *f = model.speed_factor(seed, i);
+        }
     }
 
     /// Robots connected to the target.
@@ -172,6 +199,14 @@ impl<const D: usize> Swarm<D> {
     /// Robots not connected to the target.
     pub fn unreachable(&self) -> usize {
         self.states.len() - self.agents()
+    }
+
+    /// Robots stuck for good.
+    pub fn stuck(&self) -> usize {
+        self.states
+            .iter()
+            .filter(|s| **s == RobotState::Stuck)
+            .count()
     }
 }
 
@@ -193,6 +228,8 @@ pub struct RunOutcome<const D: usize> {
     pub agents: usize,
     /// Robots arrived at the end.
     pub reached: usize,
+    /// Robots stuck at the end.
+    pub stuck: usize,
     /// Wall-clock seconds of the whole run.
     pub wall_time_s: f64,
 }
@@ -261,30 +298,9 @@ pub fn agents<const D: usize>(
         .collect()
 }
 
-/// Gaussian noise for robot `i` at `step`: deterministic in (seed, step, i).
-fn noise<const D: usize>(seed: u64, step: usize, i: usize, sigma: f64) -> [f64; D] {
-    let key = seed
-        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        .wrapping_add((step as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F))
-        .wrapping_add(i as u64);
-    let mut rng = Pcg64Mcg::seed_from_u64(key);
-    let mut out = [0.0; D];
-    for k in (0..D).step_by(2) {
-        // Box–Muller: two normals from two uniforms.
-        let u1: f64 = 1.0 - rng.random::<f64>();
-        let u2: f64 = rng.random::<f64>();
-        let r = (-2.0 * u1.ln()).sqrt() * sigma;
-        let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
-        out[k] = r * c;
-        if k + 1 < D {
-            out[k + 1] = r * s;
-        }
-    }
-    out
-}
-
-/// Move every active robot one step along `u` (times speed, plus noise) and update
-/// arrivals; returns the reached count.
+/// Move every active robot one step under the field direction `u` (its response,
+/// times speed and its speed factor, plus noise), then update arrivals and stiction;
+/// returns the reached count.
 pub fn advance<const D: usize>(
     field: &Field<D>,
     swarm: &mut Swarm<D>,
@@ -293,28 +309,45 @@ pub fn advance<const D: usize>(
     params: &SimParams,
 ) -> usize {
     let grid = field.grid();
-    let v = u.map(|x| x * params.speed);
+    let model = params.robots;
+    let v = model.respond(u).map(|x| x * params.speed);
     let (sigma, seed, arrival) = (params.noise, params.seed, params.arrival);
+    let sticks = model.sticks();
     swarm
         .positions
         .par_iter_mut()
         .zip(swarm.states.par_iter_mut())
+        .zip(swarm.speed.par_iter())
         .enumerate()
         .with_min_len(512)
-        .for_each(|(i, (p, s))| {
+        .for_each(|(i, ((p, s), &f))| {
             if *s != RobotState::Active {
                 return;
             }
-            let mut d = v;
-            if sigma > 0.0 {
-                let n = noise::<D>(seed, step, i, sigma);
-                for k in 0..D {
-                    d[k] += n[k];
+            let mut d = v.map(|x| x * f);
+            let mut rng = (sigma > 0.0 || sticks).then(|| random::step_rng(seed, step, i));
+            if let (true, Some(rng)) = (sigma > 0.0, rng.as_mut()) {
+                for k in (0..D).step_by(2) {
+                    let (a, b) = random::normal_pair(rng);
+                    d[k] += sigma * a;
+                    if k + 1 < D {
+                        d[k + 1] += sigma * b;
+                    }
                 }
             }
             *p = slide(grid, *p, d);
             if arrival == Arrival::Absorb && field.has_arrived(*p) {
                 *s = RobotState::Arrived;
+            } else if let (true, Some(rng)) = (sticks, rng.as_mut()) {
+                let on_wall = grid.nearest_node(*p).is_some_and(|c| grid.is_boundary(c));
+                let chance = if on_wall {
+                    model.stick_wall
+                } else {
+                    model.stick_anywhere
+                };
+                if rand::Rng::random::<f64>(rng) < chance {
+                    *s = RobotState::Stuck;
+                }
             }
         });
     count_reached(field, swarm, arrival)
@@ -331,7 +364,9 @@ fn count_reached<const D: usize>(field: &Field<D>, swarm: &Swarm<D>, arrival: Ar
             .positions
             .iter()
             .zip(&swarm.states)
-            .filter(|(p, s)| **s == RobotState::Active && field.has_arrived(**p))
+            .filter(|(p, s)| {
+                matches!(**s, RobotState::Active | RobotState::Stuck) && field.has_arrived(**p)
+            })
             .count(),
     }
 }
@@ -372,6 +407,7 @@ pub fn simulate<const D: usize>(
         }
     }
     let agents_total = swarm.agents();
+    swarm.assign_speeds(&params.robots, params.seed);
     let mut steps = Vec::new();
     let mut previous: Option<[f64; D]> = None;
     let limit = match &driver {
@@ -380,7 +416,7 @@ pub fn simulate<const D: usize>(
     };
     for step in 0..limit {
         if params.arrival == Arrival::Absorb
-            && count_reached(field, swarm, params.arrival) == agents_total
+            && !swarm.states.iter().any(|s| *s == RobotState::Active)
         {
             break;
         }
@@ -415,6 +451,7 @@ pub fn simulate<const D: usize>(
         steps,
         agents: agents_total,
         reached,
+        stuck: swarm.stuck(),
         wall_time_s: t0.elapsed().as_secs_f64(),
     })
 }
