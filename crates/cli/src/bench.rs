@@ -279,3 +279,105 @@ pub fn step_table(rows: &[StepRow]) -> String {
     }
     out
 }
+
+/// The Monte Carlo benchmark's result.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct MonteCarloRow {
+    /// Map.
+    pub map: &'static str,
+    /// Policy.
+    pub policy: &'static str,
+    /// Trials.
+    pub trials: usize,
+    /// Robots per trial.
+    pub robots: usize,
+    /// Steps per trial.
+    pub steps: usize,
+    /// Robot-steps, trials × robots × steps (robots stuck on the way cost less).
+    pub robot_steps: f64,
+    /// Governing field, computed once, seconds.
+    pub field_s: f64,
+    /// All trials, seconds.
+    pub trials_s: f64,
+    /// Nanoseconds per robot-step (wall clock, all cores).
+    pub ns_per_robot_step: f64,
+    /// Mean reached fraction at the end (robots inside the target).
+    pub reached_mean: f64,
+    /// Threads used.
+    pub threads: usize,
+}
+
+/// Run `trials` trials of `robots` paper-rig robots for `steps` steps on the built-in
+/// serpentine channel under mean-shift, every robot moving every step (`continue`).
+pub fn monte_carlo(trials: usize, robots: usize, steps: usize) -> anyhow::Result<MonteCarloRow> {
+    use swarmsteer_core::maps::serpentine;
+    use swarmsteer_core::sim::{
+        Arrival, Preset, SimParams, TrialDriver, run_trials, spawn_in_regions,
+    };
+    use swarmsteer_core::steer::PolicySpec;
+    let map = serpentine();
+    let t = Instant::now();
+    let solver = FieldSolver::new(map.canvas.clone().into_grid(), FieldParams::default())?;
+    let field = solver.solve(&Target {
+        position: map.target,
+        radius: map.target_radius,
+    })?;
+    let field_s = t.elapsed().as_secs_f64();
+    let start = spawn_in_regions(&field, &[[20.0, 33.0, 200.0, 58.0]], robots, 1)?;
+    let preset = Preset::named("paper-rig")?;
+    let params = SimParams {
+        max_steps: steps,
+        arrival: Arrival::Continue,
+        noise: preset.noise,
+        robots: preset.robots,
+        ..SimParams::default()
+    };
+    let spec = PolicySpec::from_name("mean-shift")?;
+    let t = Instant::now();
+    let outcomes = run_trials(
+        &field,
+        &start,
+        TrialDriver::Policy(&spec),
+        &params,
+        trials,
+        &|| {},
+    )?;
+    let trials_s = t.elapsed().as_secs_f64();
+    let robot_steps = (trials * robots * steps) as f64;
+    let reached_mean = outcomes
+        .iter()
+        .map(|o| o.reached as f64 / o.agents.max(1) as f64)
+        .sum::<f64>()
+        / trials as f64;
+    Ok(MonteCarloRow {
+        map: map.name,
+        policy: "mean-shift",
+        trials,
+        robots,
+        steps,
+        robot_steps,
+        field_s,
+        trials_s,
+        ns_per_robot_step: 1e9 * trials_s / robot_steps.max(1.0),
+        reached_mean,
+        threads: rayon::current_num_threads(),
+    })
+}
+
+/// The Monte Carlo row as a Markdown table.
+pub fn monte_carlo_table(r: &MonteCarloRow) -> String {
+    format!(
+        "| map | policy | trials × robots × steps | robot-steps | field s | trials s | ns per robot-step | threads | reached (mean) |\n|---|---|---|---:|---:|---:|---:|---:|---:|\n| {} | {} | {} × {} × {} | {:.2e} | {:.2} | {:.2} | {:.1} | {} | {:.1} % |\n",
+        r.map,
+        r.policy,
+        r.trials,
+        r.robots,
+        r.steps,
+        r.robot_steps,
+        r.field_s,
+        r.trials_s,
+        r.ns_per_robot_step,
+        r.threads,
+        100.0 * r.reached_mean
+    )
+}

@@ -33,6 +33,9 @@ pub enum Command {
     /// Closed-loop control over stdin/stdout, one JSON object per line.
     #[command(long_about = CONTROL_HELP)]
     Control(ControlArgs),
+    /// Turn a plan into coil fields and currents for the rig (coils.csv).
+    #[command(long_about = COILS_HELP)]
+    Coils(CoilsArgs),
     /// Run the built-in demo (no input files needed) and write its pictures.
     Demo(DemoArgs),
     /// Time field solves and simulation steps on generated maps and print tables.
@@ -78,6 +81,75 @@ Python:
                        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
   p.stdin.write(json.dumps({\"positions\": [[40, 45], [60, 50]]}) + \"\\n\"); p.stdin.flush()
   print(json.loads(p.stdout.readline()))   # {'step': 0, 'angle_rad': ..., 'ux': ..., 'uy': ...}";
+
+const COILS_HELP: &str =
+    "Turn a plan (plan.csv from `run`) into the commands of a three-axis coil set.
+
+Each step's unit direction u (image plane, x right, y down) becomes
+  B = quantise(amplitude · M · (ux, uy, 0) + (0, 0, A_osc · sin 2πft))   [mT]
+  I = C⁻¹ · B                                                          [A]
+with M the image-to-coil mapping, C the calibration (mT per ampere) and every coil
+axis rounded to the resolution. A field beyond max_mt or a current beyond its limit is
+an error naming the step and the axis; nothing is clipped.
+
+COILS.toml (every key optional; these are the defaults):
+  amplitude_mt = 3.0          # transport field
+  max_mt = 10.0               # per coil axis
+  resolution_mt = 0.1         # or [x, y, z]; 0 = no quantisation
+  [mapping]                   # coil = M · image
+  flip_x = false
+  flip_y = false              # true for a coil frame with y up
+  rotation_deg = 0.0          # then rotate (coil x towards coil y)
+  # matrix = [[1,0,0],[0,1,0],[0,0,1]]   instead of flips and rotation
+  [oscillation]               # optional, against sticking
+  amplitude_mt = 1.0
+  frequency_hz = 10.0
+  [calibration]
+  mt_per_a = 1.0              # or [x, y, z], or matrix = [[...], [...], [...]] (B = C·I)
+  current_limit_a = 5.0       # or [x, y, z]; none = unlimited
+  [time]
+  step_s = 1.0                # or robot_speed_um_s with pixel_size_um (and step_px)
+  samples_per_step = 1        # with an oscillation: 16 samples per period by default
+
+The output, one row per sample, time stamps in seconds from the start of the plan:
+  t_s,bx_mT,by_mT,bz_mT,ix_A,iy_A,iz_A
+A rig streams it row by row: at t_s, set the three coil currents (or fields).
+
+Example:
+  swarmsteer coils out/plan.csv --config coils.toml --out out/coils.csv";
+
+/// `swarmsteer coils`.
+#[derive(Debug, Clone, Args)]
+pub struct CoilsArgs {
+    /// The plan (plan.csv: step,angle_rad,ux,uy).
+    #[arg(value_name = "PLAN")]
+    pub plan: PathBuf,
+    /// The coil configuration (TOML) [default: the paper's rig, 3 mT, 0.1 mT steps].
+    #[arg(long, value_name = "COILS.toml")]
+    pub config: Option<PathBuf>,
+    /// The coil file to write.
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Overwrite an existing file.
+    #[arg(long)]
+    pub force: bool,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Monte Carlo and robot-model options of `run` and `replay`.
+#[derive(Debug, Clone, Args)]
+pub struct TrialArgs {
+    /// Run N seeded trials in parallel and report mean, std and 5th percentile
+    /// (trial t uses a seed derived from --seed and t).
+    #[arg(long, value_name = "N")]
+    pub trials: Option<usize>,
+    /// Robot model preset: ideal or paper-rig [default: the scenario's]; the
+    /// scenario's [robots] keys still override it.
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
+}
 
 /// Arrival at the target.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -142,6 +214,9 @@ pub struct RunArgs {
     /// Overrides.
     #[command(flatten)]
     pub sim: SimOverrides,
+    /// Trials and robot model.
+    #[command(flatten)]
+    pub trials: TrialArgs,
 }
 
 /// `swarmsteer replay`.
@@ -159,6 +234,9 @@ pub struct ReplayArgs {
     /// Overrides.
     #[command(flatten)]
     pub sim: SimOverrides,
+    /// Trials and robot model.
+    #[command(flatten)]
+    pub trials: TrialArgs,
 }
 
 /// The field options shared by `field` and `control`.
@@ -355,4 +433,18 @@ pub struct BenchArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Only the Monte Carlo benchmark: --trials seeded trials of --trial-robots robots
+    /// for --trial-steps steps on the built-in serpentine channel, paper-rig robots,
+    /// every robot simulated every step (arrival `continue`), one shared field.
+    #[arg(long)]
+    pub monte_carlo: bool,
+    /// Monte Carlo: trials.
+    #[arg(long, default_value_t = 100, value_name = "N")]
+    pub trials: usize,
+    /// Monte Carlo: robots per trial.
+    #[arg(long, default_value_t = 1000, value_name = "N")]
+    pub trial_robots: usize,
+    /// Monte Carlo: steps per trial.
+    #[arg(long, default_value_t = 3000, value_name = "N")]
+    pub trial_steps: usize,
 }

@@ -18,6 +18,7 @@ pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
         cli::Command::Run(a) => commands::run::run(&a),
         cli::Command::Replay(a) => commands::run::replay(&a),
         cli::Command::Control(a) => commands::control::run(&a),
+        cli::Command::Coils(a) => commands::coils::run(&a),
         cli::Command::Demo(a) => commands::demo::run(&a),
         cli::Command::Bench(a) => commands::bench::run(&a),
     }

@@ -3,7 +3,8 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
-use swarmsteer_core::sim::{Arrival, SimParams, Swarm, spawn_in_regions};
+use swarmsteer_core::actuation::{Actuator, ActuatorParams, TimeContext};
+use swarmsteer_core::sim::{Arrival, Preset, RobotModel, SimParams, Swarm, spawn_in_regions};
 use swarmsteer_core::steer::PolicySpec;
 use swarmsteer_core::{Field, FieldParams, FieldSolver, Grid2, Target};
 use swarmsteer_io::{LoadOptions, Spawn, load_map, load_scenario};
@@ -47,6 +48,62 @@ pub struct Prepared {
     pub pixel_size_um: Option<f64>,
     /// Seconds per step.
     pub dt: f64,
+    /// The scenario's `[actuator]` section, checked.
+    pub actuator: Option<ActuatorParams>,
+    /// The robot model as the scenario gives it (preset name, `[robots]` keys, noise).
+    pub robots: RobotSource,
+}
+
+/// Where the robot model comes from, kept so that `--preset` can re-apply it.
+#[derive(Debug, Clone, Default)]
+pub struct RobotSource {
+    /// The scenario's `preset`.
+    pub preset: Option<String>,
+    /// The scenario's `[robots]` table.
+    pub section: Option<serde_json::Value>,
+    /// The scenario's `noise`, when given.
+    pub noise: Option<f64>,
+    /// The scenario file, for messages.
+    pub file: std::path::PathBuf,
+}
+
+impl RobotSource {
+    /// The robot model and Brownian σ: the preset (`preset` if given, else the
+    /// scenario's, else ideal robots), overlaid key by key with the `[robots]`
+    /// section; the noise is the scenario's if given, else the preset's.
+    pub fn resolve(&self, preset: Option<&str>) -> Result<(RobotModel, f64)> {
+        let name = preset.or(self.preset.as_deref());
+        let base = match name {
+            Some(n) => Some(Preset::named(n).map_err(|e| {
+                anyhow!(
+                    "{}{e}",
+                    if preset.is_some() {
+                        String::new()
+                    } else {
+                        format!("scenario '{}': key 'preset': ", self.file.display())
+                    }
+                )
+            })?),
+            None => None,
+        };
+        let mut model = base.map_or_else(RobotModel::default, |p| p.robots);
+        if let Some(section) = &self.section {
+            let mut merged = serde_json::to_value(model)?;
+            if let (Some(m), Some(overlay)) = (merged.as_object_mut(), section.as_object()) {
+                for (k, v) in overlay {
+                    m.insert(k.clone(), v.clone());
+                }
+            }
+            model = serde_json::from_value(merged).map_err(|e| {
+                anyhow!("scenario '{}': section [robots]: {e}", self.file.display())
+            })?;
+            model.validate().map_err(|e| {
+                anyhow!("scenario '{}': section [robots]: {e}", self.file.display())
+            })?;
+        }
+        let noise = self.noise.or(base.map(|p| p.noise)).unwrap_or(0.0);
+        Ok((model, noise))
+    }
 }
 
 /// Typed contents of a passthrough section, with the section named in errors.
@@ -124,9 +181,34 @@ pub fn prepare(path: &Path) -> Result<Prepared> {
             file.display()
         ),
     };
+    let robots = RobotSource {
+        preset: sc.preset.clone(),
+        section: sc.robots.clone(),
+        noise: sc.noise,
+        file: file.clone(),
+    };
+    let (model, noise) = robots.resolve(None)?;
+    let actuator: Option<ActuatorParams> = match sc.actuator {
+        None => None,
+        Some(v) => {
+            let a: ActuatorParams = serde_json::from_value(v)
+                .map_err(|e| anyhow!("scenario '{}': section [actuator]: {e}", file.display()))?;
+            Actuator::new(
+                &a,
+                TimeContext {
+                    dt: sc.dt,
+                    pixel_size_um: sc.pixel_size_um,
+                    speed_px: sc.speed,
+                },
+            )
+            .map_err(|e| anyhow!("scenario '{}': section [actuator]: {e}", file.display()))?;
+            Some(a)
+        }
+    };
     let sim = SimParams {
         speed: sc.speed,
-        noise: sc.noise,
+        noise,
+        robots: model,
         seed: sc.seed,
         max_steps: sc.max_steps,
         arrival,
@@ -145,6 +227,8 @@ pub fn prepare(path: &Path) -> Result<Prepared> {
         output,
         pixel_size_um: sc.pixel_size_um,
         dt: sc.dt,
+        actuator,
+        robots,
     })
 }
 
@@ -177,5 +261,7 @@ pub fn builtin(
         output: OutputOptions::default(),
         pixel_size_um: None,
         dt: 1.0,
+        actuator: None,
+        robots: RobotSource::default(),
     })
 }

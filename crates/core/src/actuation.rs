@@ -90,7 +90,11 @@ impl AxisMapping {
         let (s, c) = self.rotation_deg.to_radians().sin_cos();
         let fx = if self.flip_x { -1.0 } else { 1.0 };
         let fy = if self.flip_y { -1.0 } else { 1.0 };
-        Ok([[c * fx, -s * fy, 0.0], [s * fx, c * fy, 0.0], [0.0, 0.0, 1.0]])
+        Ok([
+            [c * fx, -s * fy, 0.0],
+            [s * fx, c * fy, 0.0],
+            [0.0, 0.0, 1.0],
+        ])
     }
 }
 
@@ -590,7 +594,10 @@ mod tests {
             ..ActuatorParams::default()
         });
         let b = swap.plan(&[[0.6, 0.8]]).unwrap().samples[0].b_mt;
-        assert!((b[0] - 2.4).abs() < 1e-12 && (b[1] - 1.8).abs() < 1e-12, "{b:?}");
+        assert!(
+            (b[0] - 2.4).abs() < 1e-12 && (b[1] - 1.8).abs() < 1e-12,
+            "{b:?}"
+        );
     }
 
     #[test]
@@ -657,7 +664,10 @@ mod tests {
             ..ActuatorParams::default()
         });
         let e = a.plan(&[[0.0, 1.0]]).unwrap_err();
-        assert!(matches!(e, CoreError::ActuatorLimit { axis: 'z', .. }), "{e}");
+        assert!(
+            matches!(e, CoreError::ActuatorLimit { axis: 'z', .. }),
+            "{e}"
+        );
         assert!(
             Actuator::new(
                 &ActuatorParams {
@@ -688,7 +698,11 @@ mod tests {
         )
         .unwrap();
         let c = a.plan(&[[1.0, 0.0], [-1.0, 0.0]]).unwrap();
-        assert_eq!(c.samples.len(), 2 * 16, "16 samples per period, one period per step");
+        assert_eq!(
+            c.samples.len(),
+            2 * 16,
+            "16 samples per period, one period per step"
+        );
         let peak = c.samples.iter().map(|s| s.b_mt[2]).fold(0.0, f64::max);
         assert!((peak - 1.0).abs() < 1e-9, "{peak}");
         assert_eq!(c.samples[16].step, 1);

@@ -133,7 +133,7 @@ impl<const D: usize> Grid<D> {
             if !p[k].is_finite() {
                 return None;
             }
-            c[k] = p[k].round() as isize;
+            c[k] = round_to_isize(p[k]);
         }
         self.layout.contains(c).then_some(c)
     }
@@ -146,9 +146,40 @@ impl<const D: usize> Grid<D> {
     }
 }
 
+/// `x.round() as isize` (half away from zero) without a library call: this is on the
+/// hot path of every robot move.
+#[inline]
+pub(crate) fn round_to_isize(x: f64) -> isize {
+    let t = x as isize; // truncation towards zero
+    let f = x - t as f64;
+    if f >= 0.5 {
+        t + 1
+    } else if f <= -0.5 {
+        t - 1
+    } else {
+        t
+    }
+}
+
+/// `x.floor() as isize` without a library call.
+#[inline]
+pub(crate) fn floor_to_isize(x: f64) -> isize {
+    let t = x as isize;
+    if (t as f64) > x { t - 1 } else { t }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fast_rounding_matches_the_library() {
+        for i in -2000i64..2000 {
+            let x = i as f64 * 0.25 + [0.0, 1e-9, -1e-9, 0.37][i.rem_euclid(4) as usize];
+            assert_eq!(round_to_isize(x), x.round() as isize, "{x}");
+            assert_eq!(floor_to_isize(x), x.floor() as isize, "{x}");
+        }
+    }
 
     fn grid(rows: &[&str]) -> Grid2 {
         let w = rows[0].len();

@@ -21,7 +21,7 @@
 //! | `spawn` | object | *required* | initial robots, see below |
 //! | `speed` | number > 0 | `1` | robot displacement per step, pixels |
 //! | `max_steps` | integer ≥ 1 | *required* | number of steps after which the run stops |
-//! | `noise` | number ≥ 0 | `0` | σ of the Gaussian position noise per step, pixels |
+//! | `noise` | number ≥ 0 | `0` (or the preset's) | σ of the Gaussian position noise (Brownian motion) per step, pixels |
 //! | `dt` | number > 0 | `1` | seconds per step (time stamps only) |
 //! | `seed` | integer ≥ 0 | `0` | seed of the noise and of any other randomness of the run |
 //!
@@ -58,8 +58,11 @@
 //! | `[field]` | table | none | governing-field settings (`pde`, `boundary`, `solver`, `tolerance`, ...) |
 //! | `[policy]` | table | none | steering policy: `name = "..."` plus that policy's parameters |
 //! | `[output]` | table | none | what to write (`gif = true`, `frames = 200`, ...) |
+//! | `preset` | string | none | a named robot model with its noise, e.g. `"paper-rig"` |
+//! | `[robots]` | table | none | robot model (`response`, `speed_cv`, `stick_wall`, `stick_anywhere`); keys given override the preset's |
+//! | `[actuator]` | table | none | coil set (`amplitude_mt`, `max_mt`, `resolution_mt`, `[actuator.mapping]`, ...): `run` then also writes `coils.csv` |
 //!
-//! `[field]`, `[policy]` and `[output]` are not interpreted here: they are handed over as
+//! `[field]`, `[policy]`, `[output]`, `[robots]` and `[actuator]` are not interpreted here: they are handed over as
 //! [`serde_json::Value`] objects (TOML date-times become strings) for the caller to
 //! deserialize into its own types and to validate. TOML floats must be finite everywhere
 //! (`nan` and `inf` are errors naming the key), since JSON cannot hold them.
@@ -193,8 +196,9 @@ pub struct Scenario {
     pub speed: f64,
     /// Number of steps (≥ 1).
     pub max_steps: usize,
-    /// σ of the position noise per step, pixels (≥ 0, default 0).
-    pub noise: f64,
+    /// σ of the position noise (Brownian motion) per step, pixels (≥ 0); `None` when
+    /// not given (0, or the preset's).
+    pub noise: Option<f64>,
     /// Seconds per step (> 0, default 1).
     pub dt: f64,
     /// Seed of the run's randomness (default 0).
@@ -209,6 +213,12 @@ pub struct Scenario {
     pub policy: Option<Value>,
     /// The `[output]` table as a JSON object, unvalidated (TOML only).
     pub output: Option<Value>,
+    /// The name of a robot-model preset, unvalidated (TOML only).
+    pub preset: Option<String>,
+    /// The `[robots]` table as a JSON object, unvalidated (TOML only).
+    pub robots: Option<Value>,
+    /// The `[actuator]` table as a JSON object, unvalidated (TOML only).
+    pub actuator: Option<Value>,
 }
 
 /// The syntax of a scenario file.
@@ -258,7 +268,7 @@ const COMMON_KEYS: [&str; 10] = [
 ];
 
 /// Keys only a TOML scenario accepts.
-const TOML_KEYS: [&str; 8] = [
+const TOML_KEYS: [&str; 11] = [
     "threshold",
     "invert",
     "pixel_size_um",
@@ -267,6 +277,9 @@ const TOML_KEYS: [&str; 8] = [
     "field",
     "policy",
     "output",
+    "preset",
+    "robots",
+    "actuator",
 ];
 
 const SPAWN_KEYS: [&str; 4] = ["points", "regions", "count", "seed"];
@@ -379,8 +392,7 @@ fn build(
     )?;
     let noise = take("noise")
         .map(|v| cx.non_negative("noise", &v))
-        .transpose()?
-        .unwrap_or(0.0);
+        .transpose()?;
     let dt = take("dt")
         .map(|v| cx.positive("dt", &v))
         .transpose()?
@@ -408,6 +420,13 @@ fn build(
     let field = take("field").map(|v| cx.table("field", v)).transpose()?;
     let policy = take("policy").map(|v| cx.table("policy", v)).transpose()?;
     let output = take("output").map(|v| cx.table("output", v)).transpose()?;
+    let preset = take("preset")
+        .map(|v| cx.non_empty_string("preset", &v))
+        .transpose()?;
+    let robots = take("robots").map(|v| cx.table("robots", v)).transpose()?;
+    let actuator = take("actuator")
+        .map(|v| cx.table("actuator", v))
+        .transpose()?;
 
     Ok(Scenario {
         name,
@@ -429,6 +448,9 @@ fn build(
         field,
         policy,
         output,
+        preset,
+        robots,
+        actuator,
     })
 }
 

@@ -9,6 +9,18 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if args.sizes.iter().any(|&s| s < 16) {
         bail!("--sizes: every grid side must be at least 16");
     }
+    if args.monte_carlo {
+        if args.trials == 0 || args.trial_robots == 0 || args.trial_steps == 0 {
+            bail!("--trials, --trial-robots and --trial-steps must be at least 1");
+        }
+        let row = crate::bench::monte_carlo(args.trials, args.trial_robots, args.trial_steps)?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&row)?);
+        } else {
+            print!("{}", crate::bench::monte_carlo_table(&row));
+        }
+        return Ok(());
+    }
     let distance = crate::bench::distance_error(201);
     let rows = crate::bench::run(&args.sizes, args.repeats)?;
     let robots: Vec<usize> = args.robots.clone();

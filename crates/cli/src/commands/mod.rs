@@ -1,7 +1,9 @@
 //! One module per subcommand.
 
 pub mod bench;
+pub mod coils;
 pub mod control;
 pub mod demo;
 pub mod field;
 pub mod run;
+pub mod trials;

@@ -6,8 +6,9 @@ use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
 use serde::Serialize;
+use swarmsteer_core::actuation::{Actuator, CoilPlan, TimeContext};
 use swarmsteer_core::sim::{
-    Arrival, Driver, RobotState, RunOutcome, SimParams, StepRecord, Swarm, simulate,
+    Arrival, Driver, RobotModel, RobotState, RunOutcome, SimParams, StepRecord, Swarm, simulate,
 };
 use swarmsteer_core::steer::PolicySpec;
 use swarmsteer_io::{
@@ -15,7 +16,7 @@ use swarmsteer_io::{
     write_swarm_gif,
 };
 
-use crate::cli::{ArrivalArg, ReplayArgs, RunArgs, SimOverrides};
+use crate::cli::{ArrivalArg, ReplayArgs, RunArgs, SimOverrides, TrialArgs};
 use crate::output::OutputDir;
 use crate::scenario::{Prepared, prepare};
 
@@ -32,6 +33,8 @@ pub struct RunReport {
     pub unreachable: usize,
     /// Robots at the target at the end.
     pub reached: usize,
+    /// Robots stuck for good at the end.
+    pub stuck: usize,
     /// `reached / agents`.
     pub reached_fraction: f64,
     /// Steps taken.
@@ -56,6 +59,27 @@ pub struct RunReport {
     pub arrival: Arrival,
     /// Actuator directions, if limited.
     pub directions: Option<usize>,
+    /// The robot model.
+    pub robots: RobotModel,
+    /// The coil commands, when the scenario has an `[actuator]` section.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coils: Option<super::coils::CoilsReport>,
+}
+
+/// Apply a `--preset` (robot model and its noise; the scenario's `[robots]` keys
+/// still apply) and then the command-line overrides to the scenario's settings.
+pub fn apply_model(prep: &mut Prepared, o: &SimOverrides, t: &TrialArgs) -> Result<()> {
+    if let Some(name) = &t.preset {
+        let (model, noise) = prep.robots.resolve(Some(name))?;
+        prep.sim.robots = model;
+        if prep.robots.noise.is_none() {
+            prep.sim.noise = noise;
+        }
+    }
+    if t.trials == Some(0) {
+        bail!("--trials must be at least 1");
+    }
+    apply_overrides(&mut prep.sim, o)
 }
 
 /// Apply command-line overrides to the scenario's settings.
@@ -90,6 +114,32 @@ pub struct Simulated {
     pub frames: Vec<SwarmFrame>,
     /// Report.
     pub report: RunReport,
+    /// The coil commands of the plan, when the scenario has an actuator.
+    pub coils: Option<CoilPlan>,
+}
+
+/// Turn the run's plan into coil commands when the scenario has an `[actuator]`
+/// section (an error names the step and the axis of a command beyond the limits).
+pub fn attach_coils(prep: &Prepared, run: &mut Simulated) -> Result<()> {
+    let Some(params) = &prep.actuator else {
+        return Ok(());
+    };
+    let actuator = Actuator::new(
+        params,
+        TimeContext {
+            dt: prep.dt,
+            pixel_size_um: prep.pixel_size_um,
+            speed_px: prep.sim.speed,
+        },
+    )?;
+    let plan: Vec<[f64; 2]> = run.outcome.steps.iter().map(|s| s.direction).collect();
+    let coils = actuator
+        .plan(&plan)
+        .map_err(|e| anyhow!("{} plan of '{}': {e}", run.report.policy, prep.name))?;
+    run.report.duration_s = coils.duration_s;
+    run.report.coils = Some(super::coils::CoilsReport::new(plan.len(), &coils));
+    run.coils = Some(coils);
+    Ok(())
 }
 
 fn mark(s: RobotState) -> RobotMark {
@@ -184,6 +234,7 @@ pub fn simulate_run(
         agents: outcome.agents,
         unreachable: swarm.unreachable(),
         reached: outcome.reached,
+        stuck: outcome.stuck,
         reached_fraction: if outcome.agents > 0 {
             outcome.reached as f64 / outcome.agents as f64
         } else {
@@ -204,11 +255,14 @@ pub fn simulate_run(
         seed: sim.seed,
         arrival: sim.arrival,
         directions: sim.directions,
+        robots: sim.robots,
+        coils: None,
     };
     Ok(Simulated {
         outcome,
         frames,
         report,
+        coils: None,
     })
 }
 
@@ -286,7 +340,7 @@ pub fn read_plan(path: &Path) -> Result<Vec<[f64; 2]>> {
 }
 
 /// Files of one run.
-pub const RUN_FILES: [&str; 3] = ["plan.csv", "report.json", "swarm.gif"];
+pub const RUN_FILES: [&str; 4] = ["plan.csv", "report.json", "swarm.gif", "coils.csv"];
 
 /// Write a run's plan, report and animation into `out`.
 pub fn write_run(prep: &Prepared, run: &Simulated, out: &OutputDir, gif: bool) -> Result<()> {
@@ -297,6 +351,9 @@ pub fn write_run(prep: &Prepared, run: &Simulated, out: &OutputDir, gif: bool) -
     )?;
     if gif {
         write_gif(prep, run, &out.file("swarm.gif"))?;
+    }
+    if let Some(coils) = &run.coils {
+        super::coils::write_coils(&out.file("coils.csv"), coils)?;
     }
     Ok(())
 }
@@ -367,7 +424,7 @@ fn print_table(reports: &[RunReport]) {
 /// Run `swarmsteer run`.
 pub fn run(args: &RunArgs) -> Result<()> {
     let mut prep = prepare(&args.scenario)?;
-    apply_overrides(&mut prep.sim, &args.sim)?;
+    apply_model(&mut prep, &args.sim, &args.trials)?;
     let policies: Vec<PolicySpec> = match args.policy.as_deref() {
         None => vec![prep.policy.clone()],
         Some("all") => PolicySpec::NAMES
@@ -386,6 +443,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
             PolicySpec::from_name(name)?
         }],
     };
+    if let Some(n) = args.trials.trials {
+        return super::trials::run_policies(&prep, &policies, n, &args.output);
+    }
     let gif = prep.output.gif && !args.output.no_gif;
     let several = policies.len() > 1;
     // Check the output folders before the (possibly long) runs.
@@ -407,13 +467,9 @@ pub fn run(args: &RunArgs) -> Result<()> {
     };
     let mut runs = Vec::new();
     for p in &policies {
-        runs.push(simulate_run(
-            &prep,
-            &prep.sim,
-            Some(p),
-            None,
-            prep.output.frames,
-        )?);
+        let mut r = simulate_run(&prep, &prep.sim, Some(p), None, prep.output.frames)?;
+        attach_coils(&prep, &mut r)?;
+        runs.push(r);
     }
     if let (Some(outs), Some(dir)) = (&outs, &args.output.out) {
         for (r, o) in runs.iter().zip(outs) {
@@ -460,10 +516,13 @@ fn warn_unreachable(reports: &[RunReport]) {
 /// Run `swarmsteer replay`.
 pub fn replay(args: &ReplayArgs) -> Result<()> {
     let mut prep = prepare(&args.scenario)?;
-    apply_overrides(&mut prep.sim, &args.sim)?;
+    apply_model(&mut prep, &args.sim, &args.trials)?;
     let plan = read_plan(&args.plan)?;
     if args.sim.max_steps.is_none() {
         prep.sim.max_steps = plan.len();
+    }
+    if let Some(n) = args.trials.trials {
+        return super::trials::run_plan(&prep, &plan, n, &args.output);
     }
     let gif = prep.output.gif && !args.output.no_gif;
     let out = match &args.output.out {

@@ -440,8 +440,16 @@ impl<const D: usize> Field<D> {
         let d2: f64 = (0..D)
             .map(|k| (p[k] - self.target.position[k]).powi(2))
             .sum();
-        d2 <= self.target.radius * self.target.radius
-            || self
+        let r = self.target.radius;
+        if d2 <= r * r {
+            return true;
+        }
+        // Every target node lies within max(r, ½√D) of the target position, and a point
+        // is within ½√D of its nearest node: farther away, no node test is needed.
+        let half_diagonal = 0.5 * (D as f64).sqrt();
+        let reach = r.max(half_diagonal) + half_diagonal;
+        d2 <= reach * reach
+            && self
                 .grid
                 .nearest_node(p)
                 .is_some_and(|c| self.is_target_node(c))

@@ -101,7 +101,7 @@ impl<const D: usize> Field<D> {
         let mut base = [0isize; D];
         let mut frac = [0.0; D];
         for k in 0..D {
-            base[k] = p[k].floor() as isize;
+            base[k] = crate::grid::floor_to_isize(p[k]);
             frac[k] = p[k] - base[k] as f64;
         }
         let n = 1usize << D;

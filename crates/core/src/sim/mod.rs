@@ -22,7 +22,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-pub use motion::slide;
+pub use motion::{slide, slide_with_contact};
 pub use random::trial_seed;
 pub use robots::{PRESETS, Preset, Response, RobotModel};
 pub use spawn::spawn_in_regions;
@@ -335,11 +335,11 @@ pub fn advance<const D: usize>(
                     }
                 }
             }
-            *p = slide(grid, *p, d);
+            let (q, on_wall) = slide_with_contact(grid, *p, d);
+            *p = q;
             if arrival == Arrival::Absorb && field.has_arrived(*p) {
                 *s = RobotState::Arrived;
             } else if let (true, Some(rng)) = (sticks, rng.as_mut()) {
-                let on_wall = grid.nearest_node(*p).is_some_and(|c| grid.is_boundary(c));
                 let chance = if on_wall {
                     model.stick_wall
                 } else {

@@ -27,14 +27,28 @@ const SKIN: f64 = 1e-7;
 /// assert!(q[0] < 1.5 && (q[1] - 2.0).abs() < 1e-12, "{q:?}: stopped at the wall, slid down");
 /// ```
 pub fn slide<const D: usize>(grid: &Grid<D>, p: [f64; D], v: [f64; D]) -> [f64; D] {
+    slide_with_contact(grid, p, v).0
+}
+
+/// [`slide`], also saying whether the move was stopped by a wall (the robot touched
+/// it during this step).
+pub fn slide_with_contact<const D: usize>(
+    grid: &Grid<D>,
+    p: [f64; D],
+    v: [f64; D],
+) -> ([f64; D], bool) {
+    if let Some(q) = free_short_move(grid, p, v) {
+        return (q, false);
+    }
     let mut p = p;
     let mut v = v;
+    let mut contact = false;
     for _ in 0..=D {
         if v.iter().all(|&x| x == 0.0) {
             break;
         }
         let Some(mut c) = grid.nearest_node(p) else {
-            return p;
+            return (p, contact);
         };
         // Parameter t at which the segment p + t v leaves the current box along each axis.
         let mut t_next = [f64::INFINITY; D];
@@ -71,9 +85,10 @@ pub fn slide<const D: usize>(grid: &Grid<D>, p: [f64; D], v: [f64; D]) -> [f64; 
                 for k in 0..D {
                     p[k] += v[k];
                 }
-                return clamp_to_box(p, c);
+                return (clamp_to_box(p, c), contact);
             }
             Some((k, t)) => {
+                contact = true;
                 for j in 0..D {
                     p[j] += t * v[j];
                     v[j] *= 1.0 - t;
@@ -83,7 +98,45 @@ pub fn slide<const D: usize>(grid: &Grid<D>, p: [f64; D], v: [f64; D]) -> [f64; 
             }
         }
     }
-    p
+    (p, contact)
+}
+
+/// The common case, done without walking: a move of at most one box per axis whose
+/// boxes (every node between the start's and the end's nearest nodes) are all free
+/// ends at `p + v`. `None` when a wall may be in the way.
+#[inline]
+fn free_short_move<const D: usize>(grid: &Grid<D>, p: [f64; D], v: [f64; D]) -> Option<[f64; D]> {
+    let c0 = grid.nearest_node(p)?;
+    let mut q = p;
+    for k in 0..D {
+        q[k] += v[k];
+    }
+    let c1 = grid.nearest_node(q)?;
+    let mut differ = [false; D];
+    for k in 0..D {
+        match c1[k] - c0[k] {
+            0 => {}
+            -1 | 1 => differ[k] = true,
+            _ => return None,
+        }
+    }
+    // Every combination of start and end coordinates (at most 2^D nodes).
+    for m in 0..(1usize << D) {
+        if (0..D).any(|k| (m >> k) & 1 == 1 && !differ[k]) {
+            continue;
+        }
+        let mut c = c0;
+        for k in 0..D {
+            if (m >> k) & 1 == 1 {
+                c[k] = c1[k];
+            }
+        }
+        if !grid.is_free(c) {
+            return None;
+        }
+    }
+    // Strictly inside the final box, as the walk would leave it.
+    Some(clamp_to_box(q, c1))
 }
 
 /// Keep `p` strictly inside the box of node `c`.
@@ -119,6 +172,16 @@ mod tests {
         }
         // Free moves are exact.
         assert_eq!(slide(&g, [1.0, 1.0], [2.0, 0.25]), [3.0, 1.25]);
+    }
+
+    #[test]
+    fn contact_is_reported_only_when_a_wall_stops_the_move() {
+        let free: Vec<bool> = (0..100).map(|i| i % 10 != 5).collect();
+        let g = Grid2::new([10, 10], &free).unwrap();
+        assert!(!slide_with_contact(&g, [2.0, 5.0], [1.0, 0.5]).1);
+        assert!(slide_with_contact(&g, [4.0, 5.0], [1.0, 0.5]).1);
+        // Along the wall, not into it: no contact.
+        assert!(!slide_with_contact(&g, [4.4, 5.0], [0.0, 1.0]).1);
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! Counter-based random draws: every draw is keyed by (seed, step, robot), so a run
 //! gives the same numbers however its robots are split among threads.
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 
 /// The generator of robot `i` at `step` of a run with `seed`.
@@ -21,13 +21,11 @@ pub(crate) fn robot_rng(seed: u64, i: usize) -> Pcg64Mcg {
     Pcg64Mcg::seed_from_u64(key)
 }
 
-/// Two independent standard normal numbers from `rng` (Box–Muller).
+/// Two independent standard normal numbers from `rng` (ziggurat method).
 pub(crate) fn normal_pair(rng: &mut Pcg64Mcg) -> (f64, f64) {
-    let u1: f64 = 1.0 - rng.random::<f64>();
-    let u2: f64 = rng.random::<f64>();
-    let r = (-2.0 * u1.ln()).sqrt();
-    let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
-    (r * c, r * s)
+    use rand::Rng as _;
+    use rand_distr::StandardNormal;
+    (rng.sample(StandardNormal), rng.sample(StandardNormal))
 }
 
 /// Seed of trial `t` of a Monte Carlo series started with `seed`.

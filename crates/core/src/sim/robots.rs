@@ -9,9 +9,9 @@
 //! * **speed spread** — each robot's speed is `speed` times a factor drawn once per run
 //!   from a log-normal distribution with mean 1 and the given coefficient of variation
 //!   (always positive, so no robot runs backwards);
-//! * **stiction** — while a robot is in a boundary cell (its nearest node is on ∂Ω, the
-//!   cells that get the boundary weight of Eq. 10) it sticks to the substrate for good
-//!   with probability `stick_wall` per step; anywhere else with `stick_anywhere`.
+//! * **stiction** — in a step where a robot touches a wall (a wall stops part of its
+//!   move: it is pressed against it, not just passing by) it sticks for good with
+//!   probability `stick_wall`; in any other step with `stick_anywhere`.
 //!
 //! Brownian motion is the simulation's `noise` (σ per axis per step).
 //! Every random draw is keyed by (seed, step, robot), so runs are identical with any
@@ -45,9 +45,10 @@ pub struct RobotModel {
     pub response: Response,
     /// Coefficient of variation (σ/mean) of the per-robot speed factor, ≥ 0.
     pub speed_cv: f64,
-    /// Probability per step that a robot in a boundary cell sticks for good, in [0, 1].
+    /// Probability that a robot sticks for good in a step where it touches a wall,
+    /// in [0, 1].
     pub stick_wall: f64,
-    /// Probability per step that a robot elsewhere sticks for good, in [0, 1].
+    /// Probability that a robot sticks for good in any other step, in [0, 1].
     pub stick_anywhere: f64,
 }
 

@@ -86,9 +86,10 @@ impl MeanShift {
         })
     }
 
-    fn kernel<const D: usize>(&self, a: &Agent<D>, theta: f64) -> f64 {
+    /// The part of the kernel (Eq. 9–10) that does not depend on the window's centre:
+    /// the boundary weight times the leader term, fixed for a step.
+    fn base_weight<const D: usize>(&self, a: &Agent<D>) -> f64 {
         let p = &self.params;
-        let g = (theta / self.window).powi(2);
         let d = if a.initial > 0.0 {
             (a.remaining / a.initial).powi(2)
         } else {
@@ -99,7 +100,7 @@ impl MeanShift {
         } else {
             1.0
         };
-        wb * (-p.angle_exponent * g).exp() * (-p.leader_exponent * d).exp()
+        wb * (-p.leader_exponent * d).exp()
     }
 }
 
@@ -117,6 +118,10 @@ fn farthest<const D: usize>(agents: &[Agent<D>]) -> Option<[f64; D]> {
         })
         .map(|a| a.desired)
 }
+
+/// Agents per chunk of the parallel weighted sum (fixed, so the sum's order does not
+/// depend on the thread count).
+const CHUNK: usize = 4096;
 
 impl<const D: usize> Policy<D> for MeanShift {
     fn name(&self) -> &'static str {
@@ -137,23 +142,26 @@ impl<const D: usize> Policy<D> for MeanShift {
             }
         };
         self.last_iterations = 0;
+        let base: Vec<f64> = movers.iter().map(|a| self.base_weight(a)).collect();
+        let (window, angle_exponent) = (self.window, self.params.angle_exponent);
+        let cos_window = window.cos();
         for _ in 0..self.params.max_iterations {
             self.last_iterations += 1;
             // Weighted sum over the window, in fixed chunks added in order
             // (deterministic with any thread count).
-            let window = self.window;
-            let this = &*self;
             let partial: Vec<([f64; D], f64)> = movers
-                .par_chunks(4096)
-                .map(|chunk| {
+                .par_chunks(CHUNK)
+                .zip(base.par_chunks(CHUNK))
+                .map(|(chunk, base)| {
                     let mut sum = [0.0; D];
                     let mut wsum = 0.0;
-                    for a in chunk {
-                        let theta = angle(&a.desired, &mean);
-                        if theta > window {
-                            continue;
+                    for (a, &b) in chunk.iter().zip(base) {
+                        let dot: f64 = (0..D).map(|j| a.desired[j] * mean[j]).sum();
+                        if dot < cos_window {
+                            continue; // outside the window (θ > W)
                         }
-                        let k = this.kernel(a, theta);
+                        let theta = dot.min(1.0).acos();
+                        let k = b * (-angle_exponent * (theta / window).powi(2)).exp();
                         for j in 0..D {
                             sum[j] += k * a.desired[j];
                         }

@@ -69,7 +69,7 @@ fn shared_channel_json() {
     );
     assert_eq!(s.spawn.robot_count(), 300);
     assert_eq!(
-        (s.speed, s.max_steps, s.noise, s.dt, s.seed),
+        (s.speed, s.max_steps, s.noise.unwrap_or(0.0), s.dt, s.seed),
         (1.0, 4000, 0.0, 1.0, 0)
     );
     assert_eq!((s.threshold, s.invert, s.pixel_size_um), (128, false, None));
@@ -98,7 +98,7 @@ fn shared_branch_json() {
         }
     );
     assert_eq!(
-        (s.speed, s.max_steps, s.noise, s.dt, s.seed),
+        (s.speed, s.max_steps, s.noise.unwrap_or(0.0), s.dt, s.seed),
         (1.0, 3000, 0.0, 1.0, 0)
     );
 }
@@ -118,7 +118,7 @@ fn shared_obstacles_json() {
         }
     );
     assert_eq!(
-        (s.speed, s.max_steps, s.noise, s.dt, s.seed),
+        (s.speed, s.max_steps, s.noise.unwrap_or(0.0), s.dt, s.seed),
         (1.0, 1500, 0.0, 1.0, 0)
     );
 }
@@ -189,7 +189,13 @@ fn defaults_and_points() {
     assert_eq!(s.spawn, Spawn::Points(vec![[1.0, 2.0], [3.0, 4.0]]));
     assert_eq!(s.spawn.robot_count(), 2);
     assert_eq!(
-        (s.target_radius, s.speed, s.noise, s.dt, s.seed),
+        (
+            s.target_radius,
+            s.speed,
+            s.noise.unwrap_or(0.0),
+            s.dt,
+            s.seed
+        ),
         (0.0, 1.0, 0.0, 1.0, 0)
     );
     assert_eq!((s.threshold, s.invert), (128, false));
