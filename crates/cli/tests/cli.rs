@@ -563,3 +563,258 @@ fn bad_scenarios_name_the_key_or_the_robot() {
         &["plan.csv", "line 2"],
     );
 }
+
+fn csv_rows(path: &Path, header: &str) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some(header), "{}", path.display());
+    lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+#[test]
+fn run_writes_a_coil_file_that_follows_the_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = small_scenario(
+        dir.path(),
+        "[actuator]\namplitude_mt = 3.0\nresolution_mt = 0.1\n[actuator.mapping]\nflip_y = true\n[actuator.calibration]\nmt_per_a = [2.0, 2.0, 1.0]\ncurrent_limit_a = 2.0\n[actuator.time]\nstep_s = 0.5\n",
+    );
+    let out = dir.path().join("run");
+    let o = swarmsteer(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--no-gif",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let plan = csv_rows(&out.join("plan.csv"), "step,angle_rad,ux,uy");
+    let coils = csv_rows(
+        &out.join("coils.csv"),
+        "t_s,bx_mT,by_mT,bz_mT,ix_A,iy_A,iz_A",
+    );
+    assert_eq!(coils.len(), plan.len());
+    let steps = plan.len() as f64;
+    assert!((r["duration_s"].as_f64().unwrap() - 0.5 * steps).abs() < 1e-9);
+    assert!(r["coils"]["angle_error_max_deg"].as_f64().unwrap() < 1.36);
+    for (k, (c, p)) in coils.iter().zip(&plan).enumerate() {
+        assert!(
+            (c[0] - 0.5 * k as f64).abs() < 1e-9,
+            "time stamp of step {k}"
+        );
+        // On the 0.1 mT lattice, within half a step of 3 mT · (ux, −uy).
+        for (b, exact) in [(c[1], 3.0 * p[2]), (c[2], -3.0 * p[3])] {
+            assert!((b * 10.0 - (b * 10.0).round()).abs() < 1e-6, "{c:?}");
+            assert!((b - exact).abs() <= 0.05 + 1e-6, "step {k}: {b} vs {exact}");
+        }
+        assert_eq!(c[3], 0.0);
+        assert!((c[4] - c[1] / 2.0).abs() < 1e-6 && (c[5] - c[2] / 2.0).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn coils_command_checks_limits_and_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = write(
+        dir.path(),
+        "plan.csv",
+        "step,angle_rad,ux,uy\n0,0,1,0\n1,1.5707963267948966,0,1\n",
+    );
+    let plan = plan.to_str().unwrap();
+    let out = dir.path().join("coils.csv");
+    let out_s = out.to_str().unwrap();
+    let ok = write(
+        dir.path(),
+        "ok.toml",
+        "amplitude_mt = 3.0\n[mapping]\nrotation_deg = 90\n[oscillation]\namplitude_mt = 1.0\nfrequency_hz = 2.0\n[time]\nstep_s = 0.25\n",
+    );
+    let o = swarmsteer(&[
+        "coils",
+        plan,
+        "--config",
+        ok.to_str().unwrap(),
+        "--out",
+        out_s,
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["steps"], 2);
+    assert_eq!(
+        v["samples"], 16,
+        "8 samples per step resolve 2 Hz at 0.25 s per step"
+    );
+    assert_eq!(v["duration_s"], 0.5);
+    let rows = csv_rows(&out, "t_s,bx_mT,by_mT,bz_mT,ix_A,iy_A,iz_A");
+    // Image x turned by 90° is coil y; image y is coil −x.
+    assert!(rows[0][1].abs() < 1e-9 && (rows[0][2] - 3.0).abs() < 1e-9);
+    assert!((rows[8][1] + 3.0).abs() < 1e-9 && rows[8][2].abs() < 1e-9);
+    let peak = rows.iter().map(|r| r[3].abs()).fold(0.0, f64::max);
+    assert!((peak - 1.0).abs() < 1e-9, "out-of-plane amplitude {peak}");
+    // Never overwritten without --force.
+    fails_with(
+        &[
+            "coils",
+            plan,
+            "--config",
+            ok.to_str().unwrap(),
+            "--out",
+            out_s,
+        ],
+        &["refusing to overwrite", "--force"],
+    );
+    // A current beyond its limit names the step and the axis, and writes nothing.
+    let limited = write(
+        dir.path(),
+        "limited.toml",
+        "[calibration]\nmt_per_a = [1.0, 0.5, 1.0]\ncurrent_limit_a = 5.0\n",
+    );
+    let other = dir.path().join("limited.csv");
+    fails_with(
+        &[
+            "coils",
+            plan,
+            "--config",
+            limited.to_str().unwrap(),
+            "--out",
+            other.to_str().unwrap(),
+        ],
+        &["step 1", "axis y", "current", "6.0000 A", "limit 5 A"],
+    );
+    assert!(!other.exists());
+    let bad = write(dir.path(), "bad.toml", "amplitude_mt = 3.0\ncolis = 1\n");
+    fails_with(
+        &[
+            "coils",
+            plan,
+            "--config",
+            bad.to_str().unwrap(),
+            "--out",
+            other.to_str().unwrap(),
+        ],
+        &["bad.toml", "colis"],
+    );
+    let big = write(dir.path(), "big.toml", "amplitude_mt = 12.0\n");
+    fails_with(
+        &[
+            "coils",
+            plan,
+            "--config",
+            big.to_str().unwrap(),
+            "--out",
+            other.to_str().unwrap(),
+        ],
+        &["amplitude_mt", "max_mt"],
+    );
+}
+
+#[test]
+fn trials_are_seeded_summarised_and_thread_independent() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = small_scenario(dir.path(), "");
+    let out = dir.path().join("mc");
+    let trials = |threads: &str, out: Option<&Path>| {
+        let mut args = vec![
+            "run",
+            sc.to_str().unwrap(),
+            "--trials",
+            "12",
+            "--preset",
+            "paper-rig",
+            "--seed",
+            "5",
+            "--json",
+        ];
+        if let Some(o) = out {
+            args.extend(["--out", o.to_str().unwrap()]);
+        }
+        let o = Command::new(env!("CARGO_BIN_EXE_swarmsteer"))
+            .args(&args)
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    let a = trials("1", Some(&out));
+    let b = trials("3", None);
+    assert_eq!(
+        a["per_trial"], b["per_trial"],
+        "same seeds, any thread count"
+    );
+    assert_eq!(a["trials"], 12);
+    assert_eq!(a["per_trial"].as_array().unwrap().len(), 12);
+    let f = &a["reached_fraction"];
+    let values: Vec<f64> = a["per_trial"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["reached_fraction"].as_f64().unwrap())
+        .collect();
+    let mean = values.iter().sum::<f64>() / 12.0;
+    assert!((f["mean"].as_f64().unwrap() - mean).abs() < 1e-12);
+    assert!(f["p5"].as_f64().unwrap() <= mean && f["std"].as_f64().unwrap() >= 0.0);
+    let seeds: std::collections::HashSet<u64> = a["per_trial"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["seed"].as_u64().unwrap())
+        .collect();
+    assert_eq!(seeds.len(), 12, "every trial has its own seed");
+    assert_eq!(a["robots"]["speed_cv"], 0.15, "the preset was applied");
+    assert!(out.join("trials.json").is_file());
+    assert_eq!(image_size(&out.join("reach.png")).0, 900);
+}
+
+#[test]
+fn sticky_robots_are_lost_and_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = small_scenario(dir.path(), "[robots]\nstick_wall = 1.0\n");
+    let o = swarmsteer(&["run", sc.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (stuck, reached) = (r["stuck"].as_u64().unwrap(), r["reached"].as_u64().unwrap());
+    assert!(stuck > 0, "a robot that touches a wall sticks: {r}");
+    assert_eq!(stuck + reached, 5, "the run ends when nobody can move: {r}");
+    // Without stiction the same scenario brings everyone home.
+    let sc = small_scenario(dir.path(), "");
+    let o = swarmsteer(&["run", sc.to_str().unwrap(), "--json"]);
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (r["stuck"].as_u64(), r["reached"].as_u64()),
+        (Some(0), Some(5))
+    );
+}
+
+#[test]
+fn bad_robot_models_and_actuators_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = small_scenario(dir.path(), "");
+    fails_with(
+        &["run", sc.to_str().unwrap(), "--preset", "lab"],
+        &["unknown preset 'lab'", "paper-rig"],
+    );
+    fails_with(
+        &["run", sc.to_str().unwrap(), "--trials", "0"],
+        &["--trials"],
+    );
+    let sc = small_scenario(dir.path(), "[robots]\nstick_wall = 2.0\n");
+    fails_with(&["run", sc.to_str().unwrap()], &["[robots]", "stick_wall"]);
+    let sc = small_scenario(dir.path(), "[robots]\nspeed_spread = 0.1\n");
+    fails_with(
+        &["run", sc.to_str().unwrap()],
+        &["[robots]", "speed_spread"],
+    );
+    let sc = small_scenario(dir.path(), "preset = \"fast\"\n");
+    fails_with(&["run", sc.to_str().unwrap()], &["key 'preset'", "fast"]);
+    let sc = small_scenario(dir.path(), "[actuator]\nmax_mt = -1\n");
+    fails_with(&["run", sc.to_str().unwrap()], &["[actuator]", "max_mt"]);
+    let sc = small_scenario(
+        dir.path(),
+        "[actuator]\n[actuator.time]\nrobot_speed_um_s = 10\n",
+    );
+    fails_with(&["run", sc.to_str().unwrap()], &["[actuator]", "pixel"]);
+}
