@@ -8,10 +8,14 @@ use swarmsteer_core::{Boundary, FieldParams, Pde, Target};
 use swarmsteer_io::RenderOptions;
 
 use super::field::{FIELD_FILES, compute};
-use super::run::{RUN_FILES, Simulated, simulate_run, write_reach_plot, write_run};
+use super::run::{
+    RUN_FILES, Simulated, attach_coils, simulate_run, write_reach_plot, write_run,
+};
 use crate::cli::DemoArgs;
 use crate::output::OutputDir;
 use crate::scenario::builtin;
+use swarmsteer_core::actuation::ActuatorParams;
+use swarmsteer_core::sim::Preset;
 use swarmsteer_core::steer::PolicySpec;
 
 /// The field variants shown for each map: (folder suffix, label, parameters).
@@ -129,7 +133,9 @@ fn steering(args: &DemoArgs) -> Result<()> {
     let mut prepared = Vec::new();
     for (map, regions, count, seed, steps) in scenarios {
         let dir = args.out.join(format!("{}-swarm", map.name));
-        let prep = builtin(map, &regions, count, seed, steps)?;
+        let mut prep = builtin(map, &regions, count, seed, steps)?;
+        // The paper's rig: every plan also becomes a coil file (3 mT, 0.1 mT steps).
+        prep.actuator = Some(ActuatorParams::default());
         let outs: Vec<OutputDir> = PolicySpec::NAMES
             .iter()
             .map(|p| OutputDir::prepare(&dir.join(p), &RUN_FILES, args.force))
@@ -143,7 +149,8 @@ fn steering(args: &DemoArgs) -> Result<()> {
         let mut runs = Vec::new();
         for (name, out) in PolicySpec::NAMES.iter().zip(outs) {
             let spec = PolicySpec::from_name(name)?;
-            let run = simulate_run(prep, &prep.sim, Some(&spec), None, 120)?;
+            let mut run = simulate_run(prep, &prep.sim, Some(&spec), None, 120)?;
+            attach_coils(prep, &mut run)?;
             write_run(prep, &run, out, true)?;
             let r = &run.report;
             let opt = |v: Option<usize>| v.map_or("never".to_string(), |s| s.to_string());
@@ -163,6 +170,30 @@ fn steering(args: &DemoArgs) -> Result<()> {
             &format!("{}: robots at the target", prep.name),
             &refs,
         )?;
+    }
+    println!();
+    paper_rig(args, prepared.into_iter().map(|(p, _, _)| p).collect())
+}
+
+/// Trials under the `paper-rig` preset: what the real rig should show.
+fn paper_rig(args: &DemoArgs, prepared: Vec<crate::scenario::Prepared>) -> Result<()> {
+    const TRIALS: usize = 20;
+    let preset = Preset::named("paper-rig")?;
+    let output = crate::cli::RunOutput {
+        out: None,
+        force: args.force,
+        no_gif: true,
+        json: false,
+    };
+    println!("paper-rig robots (losses by sticking, speed spread, Brownian motion), {TRIALS} trials:");
+    for mut prep in prepared {
+        prep.sim.robots = preset.robots;
+        prep.sim.noise = preset.noise;
+        let out = crate::cli::RunOutput {
+            out: Some(args.out.join(format!("{}-paper-rig", prep.name))),
+            ..output.clone()
+        };
+        super::trials::run_policies(&prep, &[PolicySpec::default()], TRIALS, &out)?;
     }
     Ok(())
 }
