@@ -764,7 +764,7 @@ fn trials_are_seeded_summarised_and_thread_independent() {
         .map(|t| t["seed"].as_u64().unwrap())
         .collect();
     assert_eq!(seeds.len(), 12, "every trial has its own seed");
-    assert_eq!(a["robots"]["speed_cv"], 0.15, "the preset was applied");
+    assert_eq!(a["robots"]["speed_cv"], 0.315, "the preset was applied");
     assert!(out.join("trials.json").is_file());
     assert_eq!(image_size(&out.join("reach.png")).0, 900);
 }

@@ -69,11 +69,14 @@ pub struct Preset {
 ///
 /// `paper-rig` reproduces the reaching rates of the paper's experiments (Section V)
 /// with the paper's `mean-shift` policy: about 76 % of the robots in the serpentine
-/// channel and over 90 % in the branch-shaped channel, where the losses come from
-/// robots sticking to the substrate. It was calibrated by a grid search over
-/// `stick_wall` and `stick_anywhere` (100 trials each on the serpentine and branch
-/// scenarios, with the speed spread and Brownian σ held at values typical of
-/// magnetic micro-particles); see the README's section on loss models.
+/// channel and over 90 % in the branch-shaped channel (100 trials on the `channel` and
+/// `branch` example scenarios: 75.9 % and 91.4 %). Losses come from robots sticking to
+/// the substrate and, in the long channel, from the slowest robots not arriving in
+/// time. It was found by a grid search over `speed_cv`, `stick_wall` and
+/// `stick_anywhere` with the Brownian σ held at 0.2 px/step: sticking alone loses
+/// about twice as many robots in the channel as in the branch (the channel takes
+/// twice as long), but the paper lost three times as many; the speed spread supplies
+/// the rest, because in the long channel the slow robots fall behind the swarm.
 pub const PRESETS: [Preset; 2] = [
     Preset {
         name: "ideal",
@@ -88,13 +91,14 @@ pub const PRESETS: [Preset; 2] = [
     },
     Preset {
         name: "paper-rig",
-        description: "the paper's Helmholtz rig: 15 % speed spread, Brownian σ 0.2 px/step, \
-                      particles sticking to the substrate mostly near walls",
+        description: "the paper's Helmholtz rig: speeds spread by 31.5 %, Brownian σ \
+                      0.2 px/step, particles sticking to the substrate (7.5e-5 per step \
+                      pressed against a wall, 3e-5 elsewhere)",
         robots: RobotModel {
             response: Response::Force,
-            speed_cv: 0.15,
-            stick_wall: 2.5e-4,
-            stick_anywhere: 2.5e-5,
+            speed_cv: 0.315,
+            stick_wall: 7.5e-5,
+            stick_anywhere: 3e-5,
         },
         noise: 0.2,
     },
