@@ -145,8 +145,9 @@ pub struct TrialArgs {
     /// (trial t uses a seed derived from --seed and t).
     #[arg(long, value_name = "N")]
     pub trials: Option<usize>,
-    /// Robot model preset: ideal or paper-rig [default: the scenario's]; the
-    /// scenario's [robots] keys still override it.
+    /// Robot model preset: ideal or paper-rig [default: the scenario's]. It sets the
+    /// robot model and the Brownian noise σ (replacing the scenario's `noise`;
+    /// --noise overrides it); the scenario's [robots] keys still apply.
     #[arg(long, value_name = "NAME")]
     pub preset: Option<String>,
 }

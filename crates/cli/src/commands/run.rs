@@ -66,15 +66,16 @@ pub struct RunReport {
     pub coils: Option<super::coils::CoilsReport>,
 }
 
-/// Apply a `--preset` (robot model and its noise; the scenario's `[robots]` keys
-/// still apply) and then the command-line overrides to the scenario's settings.
+/// Apply a `--preset` (robot model and its Brownian σ, which replaces the scenario's
+/// `noise`; the scenario's `[robots]` keys still apply) and then the command-line
+/// overrides to the scenario's settings.
 pub fn apply_model(prep: &mut Prepared, o: &SimOverrides, t: &TrialArgs) -> Result<()> {
     if let Some(name) = &t.preset {
-        let (model, noise) = prep.robots.resolve(Some(name))?;
+        // The command line wins over the file: the preset's Brownian σ replaces the
+        // scenario's `noise` (`--noise` overrides it in turn).
+        let (model, _) = prep.robots.resolve(Some(name))?;
         prep.sim.robots = model;
-        if prep.robots.noise.is_none() {
-            prep.sim.noise = noise;
-        }
+        prep.sim.noise = swarmsteer_core::sim::Preset::named(name)?.noise;
     }
     if t.trials == Some(0) {
         bail!("--trials must be at least 1");
