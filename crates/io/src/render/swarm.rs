@@ -467,7 +467,16 @@ impl Overlay {
                     .iter()
                     .filter(|&&m| m == RobotMark::Arrived)
                     .count();
-                format!("step {}  arrived {arrived}/{n}", frame.step)
+                let stuck = frame
+                    .marks
+                    .iter()
+                    .filter(|&&m| m == RobotMark::Stuck)
+                    .count();
+                if stuck > 0 {
+                    format!("step {}  arrived {arrived}/{n}  stuck {stuck}", frame.step)
+                } else {
+                    format!("step {}  arrived {arrived}/{n}", frame.step)
+                }
             }
             None => format!("step {}", frame.step),
         }
