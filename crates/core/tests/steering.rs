@@ -328,3 +328,105 @@ fn the_escort_rule_takes_over_after_the_patience_runs_out() {
     };
     assert_eq!(p.direction(&ctx), [0.0, -1.0]);
 }
+
+#[test]
+fn short_moves_along_walls_never_cross_them() {
+    // Moves of at most one pixel per axis take the fast path when no wall is near.
+    let m = maps::scattered_disks(96, 30, 4);
+    let grid = m.canvas.into_grid();
+    let mut state = 777u64;
+    let mut next = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut p = m.target;
+    for _ in 0..50000 {
+        let v = [2.0 * next() - 1.0, 2.0 * next() - 1.0];
+        let q = slide(&grid, p, v);
+        assert!(grid.point_is_free(q), "{p:?} + {v:?} -> {q:?} is in a wall");
+        for s in 0..=40 {
+            let t = s as f64 / 40.0;
+            let r = [p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])];
+            assert!(
+                grid.point_is_free(r),
+                "{p:?} -> {q:?} crosses a wall at {r:?}"
+            );
+        }
+        p = q;
+    }
+}
+
+#[test]
+fn stuck_robots_stay_put_and_leave_the_steering() {
+    use swarmsteer_core::sim::RobotModel;
+    let field = branch_field();
+    let start = leaves(&field, 60);
+    let params = SimParams {
+        max_steps: 400,
+        noise: 0.2,
+        seed: 3,
+        robots: RobotModel {
+            stick_anywhere: 0.01,
+            ..RobotModel::default()
+        },
+        ..SimParams::default()
+    };
+    let mut swarm = Swarm::new(&field, start).unwrap();
+    let mut policy = PolicySpec::default().build::<2>().unwrap();
+    let mut pinned: Vec<Option<[f64; 2]>> = vec![None; 60];
+    let out = simulate(
+        &field,
+        &mut swarm,
+        Driver::Policy(policy.as_mut()),
+        &params,
+        |_, s, _| {
+            for (i, st) in s.states.iter().enumerate() {
+                if *st == RobotState::Stuck {
+                    let p = *pinned[i].get_or_insert(s.positions[i]);
+                    assert_eq!(p, s.positions[i], "stuck robot {i} moved");
+                }
+            }
+        },
+    )
+    .unwrap();
+    let stuck = pinned.iter().filter(|p| p.is_some()).count();
+    assert_eq!(out.stuck, stuck);
+    // About 1 − 0.99^T of them stick; some do, not all.
+    assert!(stuck > 5 && stuck < 60, "{stuck} stuck");
+    assert!(agents(&field, &swarm, params.sampling).len() <= 60 - stuck - out.reached);
+}
+
+#[test]
+fn an_offset_response_turns_every_move() {
+    use swarmsteer_core::sim::{Response, RobotModel};
+    let g = swarmsteer_core::Grid2::new([40, 40], &[true; 1600]).unwrap();
+    let field = FieldSolver::new(g, FieldParams::default())
+        .unwrap()
+        .solve(&Target::point([2.0, 2.0]))
+        .unwrap();
+    let params = SimParams {
+        robots: RobotModel {
+            response: Response::Offset { angle_deg: 90.0 },
+            ..RobotModel::default()
+        },
+        max_steps: 10,
+        ..SimParams::default()
+    };
+    let mut swarm = Swarm::new(&field, vec![[20.0, 20.0]]).unwrap();
+    let plan = vec![[1.0, 0.0]; 10];
+    simulate(
+        &field,
+        &mut swarm,
+        Driver::Plan(&plan),
+        &params,
+        |_, _, _| {},
+    )
+    .unwrap();
+    let p = swarm.positions[0];
+    assert!(
+        (p[0] - 20.0).abs() < 1e-9 && (p[1] - 30.0).abs() < 1e-9,
+        "{p:?}"
+    );
+}

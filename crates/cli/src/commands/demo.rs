@@ -8,9 +8,7 @@ use swarmsteer_core::{Boundary, FieldParams, Pde, Target};
 use swarmsteer_io::RenderOptions;
 
 use super::field::{FIELD_FILES, compute};
-use super::run::{
-    RUN_FILES, Simulated, attach_coils, simulate_run, write_reach_plot, write_run,
-};
+use super::run::{RUN_FILES, Simulated, attach_coils, simulate_run, write_reach_plot, write_run};
 use crate::cli::DemoArgs;
 use crate::output::OutputDir;
 use crate::scenario::builtin;
@@ -185,7 +183,9 @@ fn paper_rig(args: &DemoArgs, prepared: Vec<crate::scenario::Prepared>) -> Resul
         no_gif: true,
         json: false,
     };
-    println!("paper-rig robots (losses by sticking, speed spread, Brownian motion), {TRIALS} trials:");
+    println!(
+        "paper-rig robots (losses by sticking, speed spread, Brownian motion), {TRIALS} trials:"
+    );
     for mut prep in prepared {
         prep.sim.robots = preset.robots;
         prep.sim.noise = preset.noise;
