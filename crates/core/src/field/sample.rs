@@ -11,8 +11,8 @@ use super::Field;
 use super::gradient::normalise;
 use crate::layout::box_offsets;
 
-/// Corners of a cell in up to 4 dimensions.
-const MAX_CORNERS: usize = 16;
+/// Corners of a cell in up to 3 dimensions (the maps are planar or volumetric).
+const MAX_CORNERS: usize = 8;
 
 /// The usable corners of a cell.
 struct Corners {
@@ -94,9 +94,9 @@ impl<const D: usize> Field<D> {
 
     /// The usable corners of `p`'s cell (padded indices) with multilinear weights:
     /// the corners connected to the nearest one through usable corners of the cell.
-    /// No allocation: at most [`MAX_CORNERS`] corners (grids of up to 4 dimensions).
+    /// No allocation: at most [`MAX_CORNERS`] corners (grids of up to 3 dimensions).
     fn cell_corners(&self, p: [f64; D]) -> Corners {
-        assert!(D <= 4, "sampling supports grids of up to 4 dimensions");
+        assert!(D <= 3, "sampling supports grids of up to 3 dimensions");
         let layout = self.grid.layout();
         let mut base = [0isize; D];
         let mut frac = [0.0; D];
@@ -161,6 +161,14 @@ impl<const D: usize> Field<D> {
     /// Direction and remaining distance at `p` in one pass (what the steering needs per
     /// robot): `(sample(p, Bilinear), distance_at_point(p))`.
     pub fn sample_with_distance(&self, p: [f64; D]) -> Option<([f64; D], f64)> {
+        if let Some((v, dist, ni, at_node)) = self.blend_full_cell(p) {
+            let dir = if at_node || self.is_target[ni] {
+                self.direction[ni]
+            } else {
+                normalise(v).unwrap_or(self.direction[ni])
+            };
+            return Some((dir, dist));
+        }
         let near = self.grid.nearest_node(p)?;
         let ni = self.grid.layout().index_signed(near);
         if !self.distance[ni].is_finite() {
@@ -183,6 +191,65 @@ impl<const D: usize> Field<D> {
             normalise(v).unwrap_or(self.direction[ni])
         };
         Some((dir, dist))
+    }
+
+    /// The common case of [`Field::sample_with_distance`], a cell whose corners are all
+    /// usable (away from walls), without the bookkeeping of [`Self::cell_corners`]:
+    /// the blended direction (not normalised), the blended δ, the nearest node's index
+    /// and whether `p` is exactly on it. `None` when any corner is not usable or the
+    /// cell is not inside the map.
+    #[inline]
+    fn blend_full_cell(&self, p: [f64; D]) -> Option<([f64; D], f64, usize, bool)> {
+        let layout = self.grid.layout();
+        let mut base = [0isize; D];
+        let mut upper = [0isize; D];
+        let mut frac = [0.0; D];
+        for k in 0..D {
+            if !p[k].is_finite() {
+                return None;
+            }
+            base[k] = crate::grid::floor_to_isize(p[k]);
+            upper[k] = base[k] + 1;
+            frac[k] = p[k] - base[k] as f64;
+        }
+        if !layout.contains(base) || !layout.contains(upper) {
+            return None;
+        }
+        let first = layout.index_signed(base);
+        let (mut v, mut d, mut wsum) = ([0.0; D], 0.0, 0.0);
+        for m in 0..(1usize << D) {
+            let mut i = first;
+            let mut w = 1.0;
+            for k in 0..D {
+                if (m >> k) & 1 == 1 {
+                    i += layout.strides[k];
+                    w *= frac[k];
+                } else {
+                    w *= 1.0 - frac[k];
+                }
+            }
+            let dist = self.distance[i];
+            if !dist.is_finite() {
+                return None;
+            }
+            d += w * dist;
+            wsum += w;
+            for (vk, dk) in v.iter_mut().zip(self.direction[i]) {
+                *vk += w * dk;
+            }
+        }
+        let mut near = first;
+        let mut at_node = true;
+        for k in 0..D {
+            // The nearest node rounds half away from zero; coordinates here are ≥ 0.
+            if frac[k] >= 0.5 {
+                near += layout.strides[k];
+                at_node &= frac[k] == 1.0;
+            } else {
+                at_node &= frac[k] == 0.0;
+            }
+        }
+        Some((v, d / wsum, near, at_node))
     }
 
     fn cell_blend(&self, p: [f64; D], weighted: bool) -> [f64; D] {

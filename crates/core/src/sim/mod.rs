@@ -273,29 +273,37 @@ pub fn agents<const D: usize>(
     let active: Vec<usize> = (0..swarm.positions.len())
         .filter(|&i| swarm.states[i] == RobotState::Active)
         .collect();
-    active
-        .par_iter()
-        .with_min_len(256)
-        .map(|&i| {
-            let p = swarm.positions[i];
-            let on_boundary = grid.nearest_node(p).is_some_and(|c| grid.is_boundary(c));
-            let (desired, remaining) = match sampling {
-                Sampling::Bilinear => field.sample_with_distance(p).unwrap_or(([0.0; D], 0.0)),
-                _ => (
-                    field.sample(p, sampling).unwrap_or([0.0; D]),
-                    field.distance_at_point(p).unwrap_or(0.0),
-                ),
-            };
-            Agent {
-                index: i,
-                position: p,
-                desired,
-                remaining,
-                initial: swarm.initial[i],
-                on_boundary,
-            }
-        })
-        .collect()
+    let agent = |&i: &usize| {
+        let p = swarm.positions[i];
+        let on_boundary = grid.nearest_node(p).is_some_and(|c| grid.is_boundary(c));
+        let (desired, remaining) = match sampling {
+            Sampling::Bilinear => field.sample_with_distance(p).unwrap_or(([0.0; D], 0.0)),
+            _ => (
+                field.sample(p, sampling).unwrap_or([0.0; D]),
+                field.distance_at_point(p).unwrap_or(0.0),
+            ),
+        };
+        Agent {
+            index: i,
+            position: p,
+            desired,
+            remaining,
+            initial: swarm.initial[i],
+            on_boundary,
+        }
+    };
+    if nested() {
+        active.iter().map(agent).collect()
+    } else {
+        active.par_iter().with_min_len(256).map(agent).collect()
+    }
+}
+
+/// Whether this runs inside a parallel task already (e.g. one of many trials): then
+/// the robots of one swarm are handled in sequence, since splitting them again costs
+/// more than it gains. Results are the same either way.
+fn nested() -> bool {
+    rayon::current_thread_index().is_some()
 }
 
 /// Move every active robot one step under the field direction `u` (its response,
@@ -313,43 +321,54 @@ pub fn advance<const D: usize>(
     let v = model.respond(u).map(|x| x * params.speed);
     let (sigma, seed, arrival) = (params.noise, params.seed, params.arrival);
     let sticks = model.sticks();
-    swarm
-        .positions
-        .par_iter_mut()
-        .zip(swarm.states.par_iter_mut())
-        .zip(swarm.speed.par_iter())
-        .enumerate()
-        .with_min_len(512)
-        .for_each(|(i, ((p, s), &f))| {
-            if *s != RobotState::Active {
-                return;
-            }
-            let mut d = v.map(|x| x * f);
-            let mut rng = (sigma > 0.0 || sticks).then(|| random::step_rng(seed, step, i));
-            if let (true, Some(rng)) = (sigma > 0.0, rng.as_mut()) {
-                for k in (0..D).step_by(2) {
-                    let (a, b) = random::normal_pair(rng);
-                    d[k] += sigma * a;
-                    if k + 1 < D {
-                        d[k + 1] += sigma * b;
-                    }
+    let move_one = |(i, ((p, s), &f)): (usize, ((&mut [f64; D], &mut RobotState), &f64))| {
+        if *s != RobotState::Active {
+            return;
+        }
+        let mut d = v.map(|x| x * f);
+        let mut rng = (sigma > 0.0 || sticks).then(|| random::step_rng(seed, step, i));
+        if let (true, Some(rng)) = (sigma > 0.0, rng.as_mut()) {
+            for k in (0..D).step_by(2) {
+                let (a, b) = random::normal_pair(rng);
+                d[k] += sigma * a;
+                if k + 1 < D {
+                    d[k + 1] += sigma * b;
                 }
             }
-            let (q, on_wall) = slide_with_contact(grid, *p, d);
-            *p = q;
-            if arrival == Arrival::Absorb && field.has_arrived(*p) {
-                *s = RobotState::Arrived;
-            } else if let (true, Some(rng)) = (sticks, rng.as_mut()) {
-                let chance = if on_wall {
-                    model.stick_wall
-                } else {
-                    model.stick_anywhere
-                };
-                if rand::Rng::random::<f64>(rng) < chance {
-                    *s = RobotState::Stuck;
-                }
+        }
+        let (q, on_wall) = slide_with_contact(grid, *p, d);
+        *p = q;
+        if arrival == Arrival::Absorb && field.has_arrived(*p) {
+            *s = RobotState::Arrived;
+        } else if let (true, Some(rng)) = (sticks, rng.as_mut()) {
+            let chance = if on_wall {
+                model.stick_wall
+            } else {
+                model.stick_anywhere
+            };
+            if rand::Rng::random::<f64>(rng) < chance {
+                *s = RobotState::Stuck;
             }
-        });
+        }
+    };
+    if nested() {
+        swarm
+            .positions
+            .iter_mut()
+            .zip(swarm.states.iter_mut())
+            .zip(swarm.speed.iter())
+            .enumerate()
+            .for_each(move_one);
+    } else {
+        swarm
+            .positions
+            .par_iter_mut()
+            .zip(swarm.states.par_iter_mut())
+            .zip(swarm.speed.par_iter())
+            .enumerate()
+            .with_min_len(512)
+            .for_each(move_one);
+    }
     count_reached(field, swarm, arrival)
 }
 
