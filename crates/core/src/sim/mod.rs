@@ -434,9 +434,7 @@ pub fn simulate<const D: usize>(
         Driver::Policy(_) => params.max_steps,
     };
     for step in 0..limit {
-        if params.arrival == Arrival::Absorb
-            && !swarm.states.iter().any(|s| *s == RobotState::Active)
-        {
+        if params.arrival == Arrival::Absorb && !swarm.states.contains(&RobotState::Active) {
             break;
         }
         let u = match &mut driver {
