@@ -15,6 +15,7 @@
 //!   noise, slower on long channels and fragile under noise: not yet the default.
 
 mod average;
+mod critical;
 mod escort;
 mod farthest;
 mod lookahead;
@@ -23,6 +24,7 @@ mod mean_shift;
 use serde::{Deserialize, Serialize};
 
 pub use average::Average;
+pub use critical::{Critical, CriticalParams};
 pub use escort::{EscortParams, Escorted};
 pub use farthest::Farthest;
 pub use lookahead::{Lookahead, LookaheadParams};
@@ -90,6 +92,8 @@ pub enum PolicySpec {
     Lookahead(#[serde(default)] LookaheadParams),
     /// Mean-shift with the escort rule (experimental).
     Shepherd(#[serde(default)] EscortParams),
+    /// Critical-path look-ahead.
+    Critical(#[serde(default)] CriticalParams),
 }
 
 impl Default for PolicySpec {
@@ -100,8 +104,14 @@ impl Default for PolicySpec {
 
 impl PolicySpec {
     /// Names accepted by [`PolicySpec::from_name`].
-    pub const NAMES: [&'static str; 5] =
-        ["shepherd", "mean-shift", "lookahead", "average", "farthest"];
+    pub const NAMES: [&'static str; 6] = [
+        "critical",
+        "shepherd",
+        "mean-shift",
+        "lookahead",
+        "average",
+        "farthest",
+    ];
 
     /// The policy with default parameters for `name`.
     ///
@@ -114,6 +124,7 @@ impl PolicySpec {
             "farthest" => Self::Farthest,
             "lookahead" => Self::Lookahead(LookaheadParams::default()),
             "shepherd" => Self::Shepherd(EscortParams::default()),
+            "critical" => Self::Critical(CriticalParams::default()),
             _ => {
                 return Err(CoreError::UnknownPolicy {
                     name: name.to_string(),
@@ -130,6 +141,7 @@ impl PolicySpec {
             Self::Farthest => "farthest",
             Self::Lookahead(_) => "lookahead",
             Self::Shepherd(_) => "shepherd",
+            Self::Critical(_) => "critical",
         }
     }
 
@@ -147,6 +159,7 @@ impl PolicySpec {
                 Box::new(MeanShift::new(MeanShiftParams::default())?),
                 *p,
             )),
+            Self::Critical(p) => Box::new(Critical::new(p.clone())?),
         })
     }
 }
