@@ -47,6 +47,7 @@ impl Default for CriticalParams {
 pub struct Critical<const D: usize> {
     params: CriticalParams,
     held: Option<(Cand<D>, usize)>,
+    tail: Option<(usize, Vec<usize>)>,
 }
 
 impl<const D: usize> Critical<D> {
@@ -78,7 +79,11 @@ impl<const D: usize> Critical<D> {
         let mut params = params;
         params.horizons.sort_unstable();
         params.horizons.dedup();
-        Ok(Self { params, held: None })
+        Ok(Self {
+            params,
+            held: None,
+            tail: None,
+        })
     }
 }
 
@@ -166,17 +171,33 @@ impl<const D: usize> Policy<D> for Critical<D> {
                 cands.push(Cand::Follow(j));
             }
         }
+        // The sample: robots evenly spread over the swarm plus the farthest ones.
+        // Its members change only when a robot arrives, so that between arrivals the
+        // score is one function of the swarm's state (and a plan cannot cycle).
+        if self.tail.as_ref().is_none_or(|(count, _)| *count != agents.len()) {
+            let tail: Vec<usize> = order.iter().take(p.tail).map(|&j| agents[j].index).collect();
+            self.tail = Some((agents.len(), tail));
+        }
         let n = agents.len().min(p.sample);
         let mut sample: Vec<[f64; D]> = (0..n)
             .map(|j| agents[j * agents.len() / n].position)
             .collect();
-        sample.extend(order.iter().take(p.tail).map(|&j| agents[j].position));
+        if let Some((_, tail)) = &self.tail {
+            sample.extend(
+                agents
+                    .iter()
+                    .filter(|a| tail.contains(&a.index))
+                    .map(|a| a.position),
+            );
+        }
+        let p = &self.params;
         let m = sample.len() as f64;
         let field = ctx.field;
         let grid = field.grid();
         let longest = *horizons.last().expect("non-empty");
         let allowed = ctx.allowed;
         let eps = env("CR_EPS", 0.01);
+        let full_escort = env("CR_FULL", 1.0) > 0.0;
         let s_of = |sum: f64, max: f64| sum / m + max_weight * max;
         let s0 = {
             let (mut sum, mut max) = (0.0, 0.0f64);
@@ -189,15 +210,41 @@ impl<const D: usize> Policy<D> for Critical<D> {
             }
             s_of(sum, max)
         };
+        // Following the desired direction from `q` (starting with `u`) until arrival.
+        let follow_from = |mut q: [f64; D], mut u: [f64; D], len: usize| -> Vec<[f64; D]> {
+            let mut plan = Vec::with_capacity(len);
+            for _ in 0..len {
+                if field.has_arrived(q) {
+                    break;
+                }
+                let us = super::snap(u, allowed);
+                plan.push(us.map(|x| x * ctx.speed));
+                q = slide(grid, q, us.map(|x| x * ctx.speed));
+                if let Some((d, _)) = field.sample_with_distance(q) {
+                    if d.iter().any(|&x| x != 0.0) {
+                        u = d;
+                    }
+                }
+            }
+            plan
+        };
         // The step-by-step moves of a candidate, for `len` steps (a follower stops
         // its plan when its leader arrives).
         let plan_of = |c: &Cand<D>, len: usize| -> Vec<[f64; D]> {
             let mut plan = Vec::with_capacity(len);
             match *c {
                 Cand::Fixed(u) => plan.resize(len, u.map(|x| x * ctx.speed)),
-                Cand::Follow(j) => {
-                    let mut q = agents[j].position;
-                    let mut u = agents[j].desired;
+                Cand::Follow(j) => plan = follow_from(agents[j].position, agents[j].desired, len),
+            }
+            plan
+        };
+        let _unused = || {
+            let len = 0;
+            let mut plan: Vec<[f64; D]> = Vec::new();
+            {
+                {
+                    let mut q = agents[0].position;
+                    let mut u = agents[0].desired;
                     for _ in 0..len {
                         if field.has_arrived(q) {
                             break;
@@ -217,14 +264,25 @@ impl<const D: usize> Policy<D> for Critical<D> {
         };
         // Best progress rate of a candidate over the horizons.
         let rate = |c: &Cand<D>| -> (f64, usize) {
-            let plan = plan_of(c, longest);
+            let full = match *c {
+                Cand::Follow(j) if full_escort => {
+                    (3.0 * agents[j].remaining / ctx.speed) as usize + 50
+                }
+                _ => 0,
+            };
+            let plan = plan_of(c, longest.max(full));
             if plan.is_empty() {
                 return (f64::NEG_INFINITY, 0);
             }
-            let hs: Vec<usize> = horizons
+            let mut hs: Vec<usize> = horizons
                 .iter()
                 .map(|&h| h.min(plan.len()))
                 .collect();
+            if full > 0 {
+                hs.push(plan.len());
+            }
+            hs.sort_unstable();
+            hs.dedup();
             let mut sums = vec![0.0; hs.len()];
             let mut maxs = vec![0.0f64; hs.len()];
             for &start in &sample {
@@ -265,7 +323,8 @@ impl<const D: usize> Policy<D> for Critical<D> {
             .0;
         let commit = env("CR_COMMIT", 1.0) > 0.0;
         let mut hold = if commit { rh[best].1.max(1) } else { replan };
-        if scores[best] <= eps * ctx.speed {
+        let first = self.held.is_none() && env("CR_FIRST", 1.0) > 0.0;
+        if first || scores[best] <= eps * ctx.speed {
             // No progress in sight: escort a leader home, the one bringing the most
             // sample robots home per step.
             let esc = |c: &Cand<D>| -> f64 {
@@ -295,19 +354,116 @@ impl<const D: usize> Policy<D> for Critical<D> {
                 home as f64 / plan.len() as f64
             };
             let e: Vec<f64> = cands.par_iter().map(esc).collect();
-            let (bi, bs) = e.iter().enumerate().fold(
+            let (bi, be) = e.iter().enumerate().fold(
                 (0, f64::NEG_INFINITY),
                 |(bi, bs), (i, &s)| if s > bs { (i, s) } else { (bi, bs) },
             );
-            if bs > f64::NEG_INFINITY {
+            if be > f64::NEG_INFINITY && !first {
                 best = bi;
                 if let Cand::Follow(j) = cands[bi] {
                     hold = (3.0 * agents[j].remaining / ctx.speed) as usize + 50;
                 }
             }
+            // Gathering: hold one direction until the sample stops moving, then
+            // escort the largest clump.
+            let gdirs: Vec<[f64; D]> = if ctx.allowed.is_empty() {
+                evenly_spaced_nd::<D>(env("CR_GDIRS", 8.0) as usize)
+            } else {
+                ctx.allowed.to_vec()
+            };
+            let cap_g: usize = (grid.shape().iter().sum::<usize>() as f64 / ctx.speed) as usize;
+            // Sequential escorts of the farthest robot, each until it arrives: robots
+            // home and steps taken (capped).
+            let seq_cap = 4 * cap_g;
+            let seq = |qs: &mut Vec<[f64; D]>, done: &mut Vec<bool>| -> (usize, usize) {
+                let mut t = 0;
+                loop {
+                    let lead = (0..qs.len())
+                        .filter(|&i| !done[i])
+                        .map(|i| (i, field.distance_at_point(qs[i]).unwrap_or(0.0)))
+                        .fold(None::<(usize, f64)>, |b, x| match b {
+                            Some(b) if b.1 >= x.1 => Some(b),
+                            _ => Some(x),
+                        });
+                    let Some((l, r0)) = lead else { break };
+                    if t >= seq_cap {
+                        break;
+                    }
+                    let Some((u0, _)) = field.sample_with_distance(qs[l]) else {
+                        break;
+                    };
+                    let cap = ((3.0 * r0 / ctx.speed) as usize + 50).min(seq_cap - t);
+                    let plan = follow_from(qs[l], u0, cap);
+                    if plan.is_empty() {
+                        done[l] = true;
+                        continue;
+                    }
+                    for (q, d) in qs.iter_mut().zip(done.iter_mut()) {
+                        for v in &plan {
+                            if *d {
+                                break;
+                            }
+                            *q = slide(grid, *q, *v);
+                            *d = field.has_arrived(*q);
+                        }
+                    }
+                    t += plan.len();
+                    if !done[l] {
+                        // The leader did not make it: give up on it in the estimate.
+                        done[l] = true;
+                    }
+                }
+                (done.iter().filter(|&&d| d).count(), t)
+            };
+            let gather = |u: &[f64; D]| -> (f64, usize) {
+                let v = u.map(|x| x * ctx.speed);
+                let mut qs: Vec<[f64; D]> = sample.clone();
+                let mut done: Vec<bool> = qs.iter().map(|&q| field.has_arrived(q)).collect();
+                let mut hg = 0;
+                while hg < cap_g {
+                    let mut moved = false;
+                    for (q, d) in qs.iter_mut().zip(done.iter_mut()) {
+                        if *d {
+                            continue;
+                        }
+                        let r = slide(grid, *q, v);
+                        if (0..D).any(|k| (r[k] - q[k]).abs() > 1e-6) {
+                            moved = true;
+                        }
+                        *q = r;
+                        *d = field.has_arrived(r);
+                    }
+                    hg += 1;
+                    if !moved {
+                        break;
+                    }
+                }
+                let (home, t) = seq(&mut qs, &mut done);
+                (home as f64 - t as f64 / (hg + t + 1) as f64 * 0.0 - (hg + t) as f64 * 1e-6, hg)
+            };
+            let g: Vec<(f64, usize)> = gdirs.par_iter().map(gather).collect();
+            let (gi, gs) = g.iter().enumerate().fold(
+                (0, f64::NEG_INFINITY),
+                |(bi, bs), (i, s)| if s.0 > bs { (i, s.0) } else { (bi, bs) },
+            );
+            let stay = {
+                let mut qs = sample.clone();
+                let mut done: Vec<bool> = qs.iter().map(|&q| field.has_arrived(q)).collect();
+                let (home, t) = seq(&mut qs, &mut done);
+                home as f64 - t as f64 * 1e-6
+            };
+            let bs = stay;
+            if std::env::var("CR_DEBUG").is_ok() {
+                eprintln!("  stay {bs:.4} gather {gs:.4} ({:?} for {})", gdirs[gi], g[gi].1);
+            }
+            if gs > bs + env("CR_GMARGIN", 0.0) && env("CR_GATHER", 1.0) > 0.0 {
+                cands.push(Cand::Fixed(unit(gdirs[gi])));
+                best = cands.len() - 1;
+                hold = g[gi].1.max(1);
+            }
         }
         if std::env::var("CR_DEBUG").is_ok() {
-            eprintln!("step {} n {} cands {} best {:?} rate {:.3} hold {hold}", ctx.step, agents.len(), cands.len(), cands[best], scores[best]);
+            eprintln!("step {} n {} cands {} best {:?} rate {:.3} hold {hold}", ctx.step, agents.len(), cands.len(), cands[best], scores.get(best).copied().unwrap_or(f64::NAN));
         }
         let (held, u) = match cands[best] {
             Cand::Fixed(u) => (Cand::Fixed(u), u),
