@@ -48,6 +48,7 @@ pub struct Critical<const D: usize> {
     params: CriticalParams,
     held: Option<(Cand<D>, usize)>,
     tail: Option<(usize, Vec<usize>)>,
+    escort_next: bool,
 }
 
 impl<const D: usize> Critical<D> {
@@ -83,6 +84,7 @@ impl<const D: usize> Critical<D> {
             params,
             held: None,
             tail: None,
+            escort_next: false,
         })
     }
 }
@@ -124,6 +126,23 @@ impl<const D: usize> Policy<D> for Critical<D> {
                         }
                     }
                 }
+            }
+        }
+        if self.escort_next && env("CR_AFTER", 1.0) > 0.0 {
+            // A gathering move has ended: escort the farthest robot home, as its
+            // evaluation assumed.
+            self.escort_next = false;
+            if let Some(a) = agents
+                .iter()
+                .filter(|a| a.desired.iter().any(|&x| x != 0.0))
+                .fold(None::<&Agent<D>>, |b, a| match b {
+                    Some(b) if b.remaining >= a.remaining => Some(b),
+                    _ => Some(a),
+                })
+            {
+                let hold = (3.0 * a.remaining / ctx.speed) as usize + 50;
+                self.held = Some((Cand::Follow(a.index), (ctx.step + hold).saturating_sub(replan)));
+                return a.desired;
             }
         }
         let p = &self.params;
@@ -456,10 +475,11 @@ impl<const D: usize> Policy<D> for Critical<D> {
             if std::env::var("CR_DEBUG").is_ok() {
                 eprintln!("  stay {bs:.4} gather {gs:.4} ({:?} for {})", gdirs[gi], g[gi].1);
             }
-            if gs > bs + env("CR_GMARGIN", 0.0) && env("CR_GATHER", 1.0) > 0.0 {
+            if gs > bs + env("CR_GMARGIN", 0.0) * 1e-6 && env("CR_GATHER", 1.0) > 0.0 {
                 cands.push(Cand::Fixed(unit(gdirs[gi])));
                 best = cands.len() - 1;
                 hold = g[gi].1.max(1);
+                self.escort_next = !first || env("CR_AFTER0", 0.0) > 0.0;
             }
         }
         if std::env::var("CR_DEBUG").is_ok() {
