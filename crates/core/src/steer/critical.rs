@@ -1,67 +1,128 @@
-//! Critical-path look-ahead (draft).
+//! Critical-path steering: plan by simulating, value progress per step, never stall.
+//!
+//! The time until the *last* robot is home is at least the largest remaining
+//! intrinsic distance, so the farthest robots are the critical path. The policy
+//! scores a state of the swarm by `S = mean δ + max_weight · max δ` over a sample of
+//! the robots (δ: remaining intrinsic distance, 0 once arrived) and, at every re-plan,
+//! chooses among candidate plans the one with the best **progress rate**
+//! `(S_now − S_after) / steps` at the best of its horizons, simulating the sample with
+//! the simulation's own wall sliding. A plan is either a fixed direction (which can
+//! push robots into walls, where they wait and gather) or *following one robot*: the
+//! common direction is that robot's desired direction at its (simulated) position,
+//! step after step, so the plan stays meaningful round bends over long horizons. The
+//! leaders tried are the farthest robot of each sector of desired directions. The
+//! chosen plan is held for the horizon it was scored at, so that what was promised is
+//! delivered.
+//!
+//! Two rules keep it from stalling, the weak point of greedy look-ahead:
+//! * the sample changes only when a robot arrives, so between arrivals `S` is one
+//!   function of the swarm's state and must fall at every re-plan (no cycles without
+//!   noise);
+//! * when no plan makes real progress (best rate at most `stall_rate`), it switches to
+//!   macro moves, scored by robots brought home per step: *escort* a leader until it
+//!   has arrived (robots in the same pocket travel with it), or *gather*: hold one
+//!   direction until the sample stops moving (robots pile up in the corners that
+//!   direction leads to), then escort the farthest robot home. A gather is taken
+//!   when, estimated by sequential escorts of the farthest robot, it brings more of
+//!   the sample home, or as many sooner, than not gathering. The same comparison is
+//!   made once at the start, which is how an open swarm is first driven into a
+//!   corner.
+//!
+//! With a discrete actuator the fixed directions are the allowed ones and followed
+//! directions are snapped as the simulation does. The policy is deterministic: the
+//! candidates are scored in parallel but chosen in a fixed order.
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{Agent, Policy, StepContext, angle, evenly_spaced_nd, unit};
-use crate::error::{CoreError, non_negative};
+use super::{Agent, Policy, StepContext, angle, evenly_spaced_nd, snap, unit};
+use crate::error::{CoreError, non_negative, positive};
+use crate::field::Field;
+use crate::grid::Grid;
 use crate::sim::slide;
 
-/// Parameters of [`Critical`].
+/// Parameters of [`Critical`]; `Default` is the tuned policy.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CriticalParams {
-    /// Evenly spaced candidate directions (besides the previous direction and the
-    /// desired directions of the farthest robots), when the actuator is unconstrained.
+    /// Evenly spaced fixed directions tried, when the actuator is unconstrained (with a
+    /// discrete actuator: its directions).
     pub candidates: usize,
-    /// Look-ahead durations in steps.
+    /// Sectors of desired directions: the farthest robot of each is a leader to follow.
+    pub leader_sectors: usize,
+    /// Look-ahead durations in steps; a plan is scored at the best of them and held
+    /// for that long.
     pub horizons: Vec<usize>,
     /// Robots simulated, evenly spread over the robots taking part.
     pub sample: usize,
-    /// The farthest robots, always simulated besides the sample.
+    /// The farthest robots, simulated besides the sample (fixed until an arrival).
     pub tail: usize,
-    /// Steps between two re-plans.
-    pub replan_every: usize,
-    /// Weight of the largest remaining distance against the mean.
+    /// Weight of the largest remaining distance against the mean in the score.
     pub max_weight: f64,
-    /// Penalty per radian of turn, in units of one step's travel.
+    /// Progress rate (score per step) lost per radian of turn from the previous
+    /// direction: a tie-breaker for smooth plans.
     pub turn_penalty: f64,
+    /// Below this progress rate (per unit of speed), the swarm counts as stalled and
+    /// macro moves (escort, gather) are considered.
+    pub stall_rate: f64,
+    /// Evenly spaced directions tried for gathering (with a discrete actuator: its
+    /// directions).
+    pub gather_directions: usize,
+    /// An escort lasts until its leader has arrived, or at most this many times the
+    /// leader's remaining distance (plus 50 steps).
+    pub escort_slack: f64,
 }
 
 impl Default for CriticalParams {
     fn default() -> Self {
         Self {
             candidates: 24,
+            leader_sectors: 8,
             horizons: vec![16, 64, 160],
             sample: 128,
             tail: 16,
-            replan_every: 8,
             max_weight: 1.0,
-            turn_penalty: 0.05,
+            turn_penalty: 5e-4,
+            stall_rate: 0.01,
+            gather_directions: 8,
+            escort_slack: 3.0,
         }
     }
 }
 
-/// Critical-path look-ahead; see the module documentation.
+/// A plan: a fixed direction, or following one robot's desired direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Plan<const D: usize> {
+    Fixed([f64; D]),
+    /// Position in the agent list while planning; robot index once held.
+    Follow(usize),
+}
+
+/// Critical-path steering; see the module documentation.
 #[derive(Debug, Clone)]
 pub struct Critical<const D: usize> {
     params: CriticalParams,
-    held: Option<(Cand<D>, usize)>,
+    /// The plan being held (robot index for a follower) and the step it ends at.
+    held: Option<(Plan<D>, usize)>,
+    /// The tail of the sample: agent count when chosen and robot indices.
     tail: Option<(usize, Vec<usize>)>,
+    /// A gathering move is under way: escort the farthest robot when it ends.
     escort_next: bool,
 }
 
 impl<const D: usize> Critical<D> {
-    /// A critical-path look-ahead policy.
+    /// A critical-path policy.
     ///
     /// # Errors
-    /// [`CoreError::InvalidParameter`] for zero candidates, sample, re-plan interval
-    /// or horizons, or a negative weight.
+    /// [`CoreError::InvalidParameter`] for zero candidates, sectors, sample, gather
+    /// directions or horizons, a negative weight, penalty or stall rate, or a
+    /// non-positive escort slack.
     pub fn new(params: CriticalParams) -> Result<Self, CoreError> {
         for (name, v) in [
             ("candidates", params.candidates),
+            ("leader_sectors", params.leader_sectors),
             ("sample", params.sample),
-            ("replan_every", params.replan_every),
+            ("gather_directions", params.gather_directions),
             (
                 "horizons",
                 params.horizons.iter().copied().min().unwrap_or(0),
@@ -77,6 +138,8 @@ impl<const D: usize> Critical<D> {
         }
         non_negative("max_weight", params.max_weight)?;
         non_negative("turn_penalty", params.turn_penalty)?;
+        non_negative("stall_rate", params.stall_rate)?;
+        positive("escort_slack", params.escort_slack)?;
         let mut params = params;
         params.horizons.sort_unstable();
         params.horizons.dedup();
@@ -89,18 +152,102 @@ impl<const D: usize> Critical<D> {
     }
 }
 
-fn env(name: &str, d: f64) -> f64 {
-    std::env::var(name)
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(d)
+fn moving<const D: usize>(u: &[f64; D]) -> bool {
+    u.iter().any(|&x| x != 0.0)
 }
 
-/// A plan candidate: a fixed direction, or following one robot's desired direction.
-#[derive(Debug, Clone, Copy)]
-enum Cand<const D: usize> {
-    Fixed([f64; D]),
-    Follow(usize),
+/// What the plans are simulated with.
+struct World<'a, const D: usize> {
+    field: &'a Field<D>,
+    grid: &'a Grid<D>,
+    speed: f64,
+    allowed: &'a [[f64; D]],
+}
+
+impl<const D: usize> World<'_, D> {
+    fn remaining(&self, q: [f64; D]) -> f64 {
+        self.field.distance_at_point(q).unwrap_or(0.0)
+    }
+
+    /// The moves of following the desired direction from `q` (starting with `u`) for
+    /// at most `len` steps, until arrival.
+    fn follow(&self, mut q: [f64; D], mut u: [f64; D], len: usize) -> Vec<[f64; D]> {
+        let mut moves = Vec::with_capacity(len.min(4096));
+        for _ in 0..len {
+            if self.field.has_arrived(q) {
+                break;
+            }
+            let v = snap(u, self.allowed).map(|x| x * self.speed);
+            moves.push(v);
+            q = slide(self.grid, q, v);
+            if let Some((d, _)) = self.field.sample_with_distance(q) {
+                if moving(&d) {
+                    u = d;
+                }
+            }
+        }
+        moves
+    }
+
+    /// Apply `moves` to the robots not yet arrived.
+    fn apply(&self, qs: &mut [[f64; D]], done: &mut [bool], moves: &[[f64; D]]) {
+        for (q, d) in qs.iter_mut().zip(done.iter_mut()) {
+            for v in moves {
+                if *d {
+                    break;
+                }
+                *q = slide(self.grid, *q, *v);
+                *d = self.field.has_arrived(*q);
+            }
+        }
+    }
+
+    /// Sequential escorts of the farthest robot, each until it has arrived (a leader
+    /// that does not make it is given up), for at most `cap` steps: robots home and
+    /// steps taken.
+    fn escorts(
+        &self,
+        qs: &mut [[f64; D]],
+        done: &mut [bool],
+        slack: f64,
+        cap: usize,
+    ) -> (usize, usize) {
+        let mut t = 0;
+        while t < cap {
+            let lead = (0..qs.len())
+                .filter(|&i| !done[i])
+                .map(|i| (i, self.remaining(qs[i])))
+                .fold(None::<(usize, f64)>, |b, x| match b {
+                    Some(b) if b.1 >= x.1 => Some(b),
+                    _ => Some(x),
+                });
+            let Some((l, r)) = lead else { break };
+            let Some((u, _)) = self.field.sample_with_distance(qs[l]) else {
+                done[l] = true;
+                continue;
+            };
+            let len = (escort_steps(slack, r, self.speed)).min(cap - t);
+            let moves = self.follow(qs[l], u, len);
+            self.apply(qs, done, &moves);
+            t += moves.len();
+            done[l] = true;
+        }
+        (done.iter().filter(|&&d| d).count(), t)
+    }
+}
+
+/// Steps allowed for escorting a robot at remaining distance `r`.
+fn escort_steps(slack: f64, r: f64, speed: f64) -> usize {
+    (slack * r / speed) as usize + 50
+}
+
+/// The index and value of the largest value (the first on ties); `(0, −∞)` when none
+/// is larger than −∞.
+fn argmax(values: impl IntoIterator<Item = f64>) -> (usize, f64) {
+    values.into_iter().enumerate().fold(
+        (0, f64::NEG_INFINITY),
+        |(bi, bv), (i, v)| if v > bv { (i, v) } else { (bi, bv) },
+    )
 }
 
 impl<const D: usize> Policy<D> for Critical<D> {
@@ -113,14 +260,14 @@ impl<const D: usize> Policy<D> for Critical<D> {
         if agents.is_empty() {
             return ctx.previous.unwrap_or([0.0; D]);
         }
-        let replan = env("CR_REPLAN", self.params.replan_every as f64) as usize;
-        if let Some((c, at)) = self.held {
-            if ctx.step < at + replan {
-                match c {
-                    Cand::Fixed(u) => return u,
-                    Cand::Follow(i) => {
+        // Hold the current plan.
+        if let Some((plan, until)) = self.held {
+            if ctx.step < until {
+                match plan {
+                    Plan::Fixed(u) => return u,
+                    Plan::Follow(i) => {
                         if let Some(a) = agents.iter().find(|a| a.index == i) {
-                            if a.desired.iter().any(|&x| x != 0.0) {
+                            if moving(&a.desired) {
                                 return a.desired;
                             }
                         }
@@ -128,31 +275,29 @@ impl<const D: usize> Policy<D> for Critical<D> {
                 }
             }
         }
-        if self.escort_next && env("CR_AFTER", 1.0) > 0.0 {
+        let p = &self.params;
+        let farthest = agents
+            .iter()
+            .filter(|a| moving(&a.desired))
+            .fold(None::<&Agent<D>>, |b, a| match b {
+                Some(b) if b.remaining >= a.remaining => Some(b),
+                _ => Some(a),
+            });
+        if std::mem::take(&mut self.escort_next) {
             // A gathering move has ended: escort the farthest robot home, as its
             // evaluation assumed.
-            self.escort_next = false;
-            if let Some(a) = agents
-                .iter()
-                .filter(|a| a.desired.iter().any(|&x| x != 0.0))
-                .fold(None::<&Agent<D>>, |b, a| match b {
-                    Some(b) if b.remaining >= a.remaining => Some(b),
-                    _ => Some(a),
-                })
-            {
-                let hold = (3.0 * a.remaining / ctx.speed) as usize + 50;
-                self.held = Some((Cand::Follow(a.index), (ctx.step + hold).saturating_sub(replan)));
+            if let Some(a) = farthest {
+                let until = ctx.step + escort_steps(p.escort_slack, a.remaining, ctx.speed);
+                self.held = Some((Plan::Follow(a.index), until));
                 return a.desired;
             }
         }
-        let p = &self.params;
-        let max_weight = env("CR_MAXW", p.max_weight);
-        let bins = env("CR_BINS", 8.0) as usize;
-        let fixed = env("CR_FIXED", 1.0) > 0.0;
-        let horizons: Vec<usize> = std::env::var("CR_H")
-            .ok()
-            .map(|s| s.split(',').filter_map(|x| x.parse().ok()).collect())
-            .unwrap_or_else(|| p.horizons.clone());
+        let world = World {
+            field: ctx.field,
+            grid: ctx.field.grid(),
+            speed: ctx.speed,
+            allowed: ctx.allowed,
+        };
         // The robots by remaining distance, farthest first (ties: lowest index).
         let mut order: Vec<usize> = (0..agents.len()).collect();
         order.sort_by(|&a, &b| {
@@ -161,40 +306,43 @@ impl<const D: usize> Policy<D> for Critical<D> {
                 .total_cmp(&agents[a].remaining)
                 .then(agents[a].index.cmp(&agents[b].index))
         });
-        let mut cands: Vec<Cand<D>> = Vec::new();
-        if fixed {
-            let dirs: Vec<[f64; D]> = if ctx.allowed.is_empty() {
-                evenly_spaced_nd::<D>(p.candidates)
-            } else {
-                ctx.allowed.to_vec()
-            };
-            cands.extend(dirs.into_iter().map(|u| Cand::Fixed(unit(u))));
-        }
-        // Leaders: the farthest robot of each bin of desired directions.
-        let mut seen = vec![false; bins.max(1)];
+        // Candidates: fixed directions, then leaders.
+        let fixed: Vec<[f64; D]> = if ctx.allowed.is_empty() {
+            evenly_spaced_nd::<D>(p.candidates)
+        } else {
+            ctx.allowed.to_vec()
+        };
+        let mut plans: Vec<Plan<D>> = fixed.into_iter().map(|u| Plan::Fixed(unit(u))).collect();
+        let sectors = p.leader_sectors;
+        let mut seen = vec![false; sectors];
         for &j in &order {
-            let a = &agents[j];
-            if a.desired.iter().all(|&x| x == 0.0) {
+            let u = agents[j].desired;
+            if !moving(&u) {
                 continue;
             }
-            let ang = if D >= 2 { a.desired[1].atan2(a.desired[0]) } else { 0.0 };
-            let b = (((ang + std::f64::consts::PI) / std::f64::consts::TAU * bins as f64) as usize)
-                .min(bins - 1);
-            if !seen[b] {
-                seen[b] = true;
-                cands.push(Cand::Follow(j));
+            let a = if D >= 2 { u[1].atan2(u[0]) } else { 0.0 };
+            let s = (((a + std::f64::consts::PI) / std::f64::consts::TAU * sectors as f64)
+                as usize)
+                .min(sectors - 1);
+            if !seen[s] {
+                seen[s] = true;
+                plans.push(Plan::Follow(j));
             }
         }
-        if let Some((Cand::Follow(i), _)) = self.held {
+        if let Some((Plan::Follow(i), _)) = self.held {
             if let Some(j) = agents.iter().position(|a| a.index == i) {
-                cands.push(Cand::Follow(j));
+                plans.push(Plan::Follow(j));
             }
         }
-        // The sample: robots evenly spread over the swarm plus the farthest ones.
-        // Its members change only when a robot arrives, so that between arrivals the
-        // score is one function of the swarm's state (and a plan cannot cycle).
-        if self.tail.as_ref().is_none_or(|(count, _)| *count != agents.len()) {
-            let tail: Vec<usize> = order.iter().take(p.tail).map(|&j| agents[j].index).collect();
+        // The sample: robots evenly spread over the swarm plus the farthest ones. Its
+        // members change only when a robot arrives, so that between arrivals the
+        // score is one function of the swarm's state (and plans cannot cycle).
+        if self
+            .tail
+            .as_ref()
+            .is_none_or(|(count, _)| *count != agents.len())
+        {
+            let tail = order.iter().take(p.tail).map(|&j| agents[j].index).collect();
             self.tail = Some((agents.len(), tail));
         }
         let n = agents.len().min(p.sample);
@@ -209,113 +357,46 @@ impl<const D: usize> Policy<D> for Critical<D> {
                     .map(|a| a.position),
             );
         }
-        let p = &self.params;
         let m = sample.len() as f64;
-        let field = ctx.field;
-        let grid = field.grid();
-        let longest = *horizons.last().expect("non-empty");
-        let allowed = ctx.allowed;
-        let eps = env("CR_EPS", 0.01);
-        let full_escort = env("CR_FULL", 1.0) > 0.0;
-        let s_of = |sum: f64, max: f64| sum / m + max_weight * max;
+        let score = |sum: f64, max: f64| sum / m + p.max_weight * max;
         let s0 = {
             let (mut sum, mut max) = (0.0, 0.0f64);
-            for &q in &sample {
-                if !field.has_arrived(q) {
-                    let s = field.distance_at_point(q).unwrap_or(0.0);
-                    sum += s;
-                    max = max.max(s);
-                }
+            for &q in sample.iter().filter(|q| !world.field.has_arrived(**q)) {
+                let s = world.remaining(q);
+                sum += s;
+                max = max.max(s);
             }
-            s_of(sum, max)
+            score(sum, max)
         };
-        // Following the desired direction from `q` (starting with `u`) until arrival.
-        let follow_from = |mut q: [f64; D], mut u: [f64; D], len: usize| -> Vec<[f64; D]> {
-            let mut plan = Vec::with_capacity(len);
-            for _ in 0..len {
-                if field.has_arrived(q) {
-                    break;
-                }
-                let us = super::snap(u, allowed);
-                plan.push(us.map(|x| x * ctx.speed));
-                q = slide(grid, q, us.map(|x| x * ctx.speed));
-                if let Some((d, _)) = field.sample_with_distance(q) {
-                    if d.iter().any(|&x| x != 0.0) {
-                        u = d;
-                    }
-                }
+        let longest = *p.horizons.last().expect("validated non-empty");
+        let moves_of = |plan: &Plan<D>, len: usize| -> Vec<[f64; D]> {
+            match *plan {
+                Plan::Fixed(u) => vec![u.map(|x| x * ctx.speed); len],
+                Plan::Follow(j) => world.follow(agents[j].position, agents[j].desired, len),
             }
-            plan
         };
-        // The step-by-step moves of a candidate, for `len` steps (a follower stops
-        // its plan when its leader arrives).
-        let plan_of = |c: &Cand<D>, len: usize| -> Vec<[f64; D]> {
-            let mut plan = Vec::with_capacity(len);
-            match *c {
-                Cand::Fixed(u) => plan.resize(len, u.map(|x| x * ctx.speed)),
-                Cand::Follow(j) => plan = follow_from(agents[j].position, agents[j].desired, len),
-            }
-            plan
-        };
-        let _unused = || {
-            let len = 0;
-            let mut plan: Vec<[f64; D]> = Vec::new();
-            {
-                {
-                    let mut q = agents[0].position;
-                    let mut u = agents[0].desired;
-                    for _ in 0..len {
-                        if field.has_arrived(q) {
-                            break;
-                        }
-                        let us = super::snap(u, allowed);
-                        plan.push(us.map(|x| x * ctx.speed));
-                        q = slide(grid, q, us.map(|x| x * ctx.speed));
-                        if let Some((d, _)) = field.sample_with_distance(q) {
-                            if d.iter().any(|&x| x != 0.0) {
-                                u = d;
-                            }
-                        }
-                    }
-                }
-            }
-            plan
-        };
-        // Best progress rate of a candidate over the horizons.
-        let rate = |c: &Cand<D>| -> (f64, usize) {
-            let full = match *c {
-                Cand::Follow(j) if full_escort => {
-                    (3.0 * agents[j].remaining / ctx.speed) as usize + 50
-                }
-                _ => 0,
-            };
-            let plan = plan_of(c, longest.max(full));
-            if plan.is_empty() {
+        // Best progress rate of a plan over the horizons, and that horizon.
+        let rate = |plan: &Plan<D>| -> (f64, usize) {
+            let moves = moves_of(plan, longest);
+            if moves.is_empty() {
                 return (f64::NEG_INFINITY, 0);
             }
-            let mut hs: Vec<usize> = horizons
-                .iter()
-                .map(|&h| h.min(plan.len()))
-                .collect();
-            if full > 0 {
-                hs.push(plan.len());
-            }
-            hs.sort_unstable();
+            let mut hs: Vec<usize> = p.horizons.iter().map(|&h| h.min(moves.len())).collect();
             hs.dedup();
             let mut sums = vec![0.0; hs.len()];
             let mut maxs = vec![0.0f64; hs.len()];
             for &start in &sample {
                 let mut q = start;
-                let mut arrived = field.has_arrived(q);
+                let mut arrived = world.field.has_arrived(q);
                 let mut h = 0;
-                for (t, v) in plan.iter().enumerate() {
+                for (t, v) in moves.iter().enumerate() {
                     if !arrived {
-                        q = slide(grid, q, *v);
-                        arrived = field.has_arrived(q);
+                        q = slide(world.grid, q, *v);
+                        arrived = world.field.has_arrived(q);
                     }
                     while h < hs.len() && t + 1 == hs[h] {
                         if !arrived {
-                            let s = field.distance_at_point(q).unwrap_or(0.0);
+                            let s = world.remaining(q);
                             sums[h] += s;
                             maxs[h] = maxs[h].max(s);
                         }
@@ -323,173 +404,105 @@ impl<const D: usize> Policy<D> for Critical<D> {
                     }
                 }
             }
-            let (best, bh) = (0..hs.len())
-                .map(|h| ((s0 - s_of(sums[h], maxs[h])) / hs[h] as f64, hs[h]))
+            let (best, horizon) = (0..hs.len())
+                .map(|h| ((s0 - score(sums[h], maxs[h])) / hs[h] as f64, hs[h]))
                 .fold((f64::NEG_INFINITY, 0), |a, b| if b.0 > a.0 { b } else { a });
-            let first = unit(plan[0]);
-            let turn = ctx.previous.map_or(0.0, |prev| angle(&prev, &first));
-            (best - p.turn_penalty * turn / 100.0, bh)
+            let turn = ctx.previous.map_or(0.0, |prev| angle(&prev, &unit(moves[0])));
+            (best - p.turn_penalty * turn, horizon)
         };
-        let rh: Vec<(f64, usize)> = cands.par_iter().map(rate).collect();
-        let scores: Vec<f64> = rh.iter().map(|x| x.0).collect();
-        let mut best = scores
-            .iter()
-            .enumerate()
-            .fold(
-                (0, f64::NEG_INFINITY),
-                |(bi, bs), (i, &s)| if s > bs { (i, s) } else { (bi, bs) },
-            )
-            .0;
-        let commit = env("CR_COMMIT", 1.0) > 0.0;
-        let mut hold = if commit { rh[best].1.max(1) } else { replan };
-        let first = self.held.is_none() && env("CR_FIRST", 1.0) > 0.0;
-        if first || scores[best] <= eps * ctx.speed {
-            // No progress in sight: escort a leader home, the one bringing the most
-            // sample robots home per step.
-            let esc = |c: &Cand<D>| -> f64 {
-                let Cand::Follow(j) = *c else {
-                    return f64::NEG_INFINITY;
+        let rates: Vec<(f64, usize)> = plans.par_iter().map(rate).collect();
+        let (mut best, best_rate) = argmax(rates.iter().map(|r| r.0));
+        let mut hold = rates[best].1.max(1);
+        let first = self.held.is_none();
+        if first || best_rate <= p.stall_rate * ctx.speed {
+            if !first {
+                // Stalled: escort the leader that brings the most sample robots home
+                // per step.
+                let home_rate = |plan: &Plan<D>| -> f64 {
+                    let Plan::Follow(j) = *plan else {
+                        return f64::NEG_INFINITY;
+                    };
+                    let len = escort_steps(p.escort_slack, agents[j].remaining, ctx.speed);
+                    let moves = moves_of(plan, len);
+                    if moves.is_empty() {
+                        return f64::NEG_INFINITY;
+                    }
+                    let mut qs = sample.clone();
+                    let mut done: Vec<bool> =
+                        qs.iter().map(|&q| world.field.has_arrived(q)).collect();
+                    world.apply(&mut qs, &mut done, &moves);
+                    done.iter().filter(|&&d| d).count() as f64 / moves.len() as f64
                 };
-                let cap = (3.0 * agents[j].remaining / ctx.speed) as usize + 50;
-                let plan = plan_of(c, cap);
-                if plan.is_empty() {
-                    return f64::NEG_INFINITY;
-                }
-                let mut home = 0usize;
-                for &start in &sample {
-                    let mut q = start;
-                    let mut arrived = field.has_arrived(q);
-                    for v in &plan {
-                        if arrived {
-                            break;
-                        }
-                        q = slide(grid, q, *v);
-                        arrived = field.has_arrived(q);
-                    }
-                    if arrived {
-                        home += 1;
-                    }
-                }
-                home as f64 / plan.len() as f64
-            };
-            let e: Vec<f64> = cands.par_iter().map(esc).collect();
-            let (bi, be) = e.iter().enumerate().fold(
-                (0, f64::NEG_INFINITY),
-                |(bi, bs), (i, &s)| if s > bs { (i, s) } else { (bi, bs) },
-            );
-            if be > f64::NEG_INFINITY && !first {
-                best = bi;
-                if let Cand::Follow(j) = cands[bi] {
-                    hold = (3.0 * agents[j].remaining / ctx.speed) as usize + 50;
+                let home: Vec<f64> = plans.par_iter().map(home_rate).collect();
+                let (i, r) = argmax(home);
+                if let (true, Plan::Follow(j)) = (r > f64::NEG_INFINITY, plans[i]) {
+                    best = i;
+                    hold = escort_steps(p.escort_slack, agents[j].remaining, ctx.speed);
                 }
             }
-            // Gathering: hold one direction until the sample stops moving, then
-            // escort the largest clump.
-            let gdirs: Vec<[f64; D]> = if ctx.allowed.is_empty() {
-                evenly_spaced_nd::<D>(env("CR_GDIRS", 8.0) as usize)
+            // Gathering, compared with not gathering, both finished by sequential
+            // escorts: (robots home, steps).
+            let gather_dirs: Vec<[f64; D]> = if ctx.allowed.is_empty() {
+                evenly_spaced_nd::<D>(p.gather_directions)
             } else {
                 ctx.allowed.to_vec()
             };
-            let cap_g: usize = (grid.shape().iter().sum::<usize>() as f64 / ctx.speed) as usize;
-            // Sequential escorts of the farthest robot, each until it arrives: robots
-            // home and steps taken (capped).
-            let seq_cap = 4 * cap_g;
-            let seq = |qs: &mut Vec<[f64; D]>, done: &mut Vec<bool>| -> (usize, usize) {
-                let mut t = 0;
-                loop {
-                    let lead = (0..qs.len())
-                        .filter(|&i| !done[i])
-                        .map(|i| (i, field.distance_at_point(qs[i]).unwrap_or(0.0)))
-                        .fold(None::<(usize, f64)>, |b, x| match b {
-                            Some(b) if b.1 >= x.1 => Some(b),
-                            _ => Some(x),
-                        });
-                    let Some((l, r0)) = lead else { break };
-                    if t >= seq_cap {
-                        break;
-                    }
-                    let Some((u0, _)) = field.sample_with_distance(qs[l]) else {
-                        break;
-                    };
-                    let cap = ((3.0 * r0 / ctx.speed) as usize + 50).min(seq_cap - t);
-                    let plan = follow_from(qs[l], u0, cap);
-                    if plan.is_empty() {
-                        done[l] = true;
-                        continue;
-                    }
-                    for (q, d) in qs.iter_mut().zip(done.iter_mut()) {
-                        for v in &plan {
-                            if *d {
-                                break;
-                            }
-                            *q = slide(grid, *q, *v);
-                            *d = field.has_arrived(*q);
-                        }
-                    }
-                    t += plan.len();
-                    if !done[l] {
-                        // The leader did not make it: give up on it in the estimate.
-                        done[l] = true;
-                    }
-                }
-                (done.iter().filter(|&&d| d).count(), t)
+            let cap = (world.grid.shape().iter().sum::<usize>() as f64 / ctx.speed) as usize;
+            let fresh = || {
+                let done: Vec<bool> = sample.iter().map(|&q| world.field.has_arrived(q)).collect();
+                (sample.clone(), done)
             };
-            let gather = |u: &[f64; D]| -> (f64, usize) {
+            let stay = {
+                let (mut qs, mut done) = fresh();
+                world.escorts(&mut qs, &mut done, p.escort_slack, 4 * cap)
+            };
+            let gather = |u: &[f64; D]| -> (usize, usize, usize) {
                 let v = u.map(|x| x * ctx.speed);
-                let mut qs: Vec<[f64; D]> = sample.clone();
-                let mut done: Vec<bool> = qs.iter().map(|&q| field.has_arrived(q)).collect();
-                let mut hg = 0;
-                while hg < cap_g {
+                let (mut qs, mut done) = fresh();
+                let mut held = 0;
+                while held < cap {
                     let mut moved = false;
                     for (q, d) in qs.iter_mut().zip(done.iter_mut()) {
                         if *d {
                             continue;
                         }
-                        let r = slide(grid, *q, v);
-                        if (0..D).any(|k| (r[k] - q[k]).abs() > 1e-6) {
-                            moved = true;
-                        }
+                        let r = slide(world.grid, *q, v);
+                        moved |= (0..D).any(|k| (r[k] - q[k]).abs() > 1e-6);
                         *q = r;
-                        *d = field.has_arrived(r);
+                        *d = world.field.has_arrived(r);
                     }
-                    hg += 1;
+                    held += 1;
                     if !moved {
                         break;
                     }
                 }
-                let (home, t) = seq(&mut qs, &mut done);
-                (home as f64 - t as f64 / (hg + t + 1) as f64 * 0.0 - (hg + t) as f64 * 1e-6, hg)
+                let (home, t) = world.escorts(&mut qs, &mut done, p.escort_slack, 4 * cap);
+                (home, held + t, held)
             };
-            let g: Vec<(f64, usize)> = gdirs.par_iter().map(gather).collect();
-            let (gi, gs) = g.iter().enumerate().fold(
-                (0, f64::NEG_INFINITY),
-                |(bi, bs), (i, s)| if s.0 > bs { (i, s.0) } else { (bi, bs) },
-            );
-            let stay = {
-                let mut qs = sample.clone();
-                let mut done: Vec<bool> = qs.iter().map(|&q| field.has_arrived(q)).collect();
-                let (home, t) = seq(&mut qs, &mut done);
-                home as f64 - t as f64 * 1e-6
-            };
-            let bs = stay;
-            if std::env::var("CR_DEBUG").is_ok() {
-                eprintln!("  stay {bs:.4} gather {gs:.4} ({:?} for {})", gdirs[gi], g[gi].1);
+            let gathers: Vec<(usize, usize, usize)> = gather_dirs.par_iter().map(gather).collect();
+            // More robots home first, then fewer steps; the first on ties.
+            let better = |a: (usize, usize), b: (usize, usize)| a.0 > b.0 || (a.0 == b.0 && a.1 < b.1);
+            let mut pick: Option<usize> = None;
+            for (i, g) in gathers.iter().enumerate() {
+                let bar = pick.map_or(stay, |k| (gathers[k].0, gathers[k].1));
+                if better((g.0, g.1), bar) {
+                    pick = Some(i);
+                }
             }
-            if gs > bs + env("CR_GMARGIN", 0.0) * 1e-6 && env("CR_GATHER", 1.0) > 0.0 {
-                cands.push(Cand::Fixed(unit(gdirs[gi])));
-                best = cands.len() - 1;
-                hold = g[gi].1.max(1);
-                self.escort_next = !first || env("CR_AFTER0", 0.0) > 0.0;
+            if let Some(i) = pick {
+                plans.push(Plan::Fixed(unit(gather_dirs[i])));
+                best = plans.len() - 1;
+                hold = gathers[i].2.max(1);
+                // At the start the look-ahead takes over after gathering; a gather out
+                // of a stall is finished by an escort, as evaluated.
+                self.escort_next = !first;
             }
         }
-        if std::env::var("CR_DEBUG").is_ok() {
-            eprintln!("step {} n {} cands {} best {:?} rate {:.3} hold {hold}", ctx.step, agents.len(), cands.len(), cands[best], scores.get(best).copied().unwrap_or(f64::NAN));
-        }
-        let (held, u) = match cands[best] {
-            Cand::Fixed(u) => (Cand::Fixed(u), u),
-            Cand::Follow(j) => (Cand::Follow(agents[j].index), agents[j].desired),
+        let (plan, u) = match plans[best] {
+            Plan::Fixed(u) => (Plan::Fixed(u), u),
+            Plan::Follow(j) => (Plan::Follow(agents[j].index), agents[j].desired),
         };
-        self.held = Some((held, (ctx.step + hold).saturating_sub(replan)));
+        self.held = Some((plan, ctx.step + hold));
         u
     }
 }
