@@ -132,8 +132,8 @@ pub struct RunArgs {
     /// Scenario file (.json interchange format or .toml).
     #[arg(value_name = "SCENARIO")]
     pub scenario: PathBuf,
-    /// Policy: mean-shift, lookahead, shepherd, average, farthest, or all [default: the
-    /// scenario's `[policy]` section, else mean-shift].
+    /// Policy: critical, mean-shift, lookahead, shepherd, average, farthest, or all
+    /// [default: the scenario's `[policy]` section, else critical].
     #[arg(long, value_name = "NAME")]
     pub policy: Option<String>,
     /// Outputs.
@@ -206,7 +206,7 @@ pub struct ControlArgs {
     /// The field.
     #[command(flatten)]
     pub field: FieldOptions,
-    /// Policy: mean-shift, lookahead, shepherd, average or farthest.
+    /// Policy: critical, mean-shift, lookahead, shepherd, average or farthest.
     #[arg(long, default_value = "mean-shift", value_name = "NAME")]
     pub policy: String,
     /// Distance the robots move per step, pixels (used by the look-ahead).

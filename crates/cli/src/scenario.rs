@@ -39,7 +39,7 @@ pub struct Prepared {
     pub start: Vec<[f64; 2]>,
     /// Simulation settings.
     pub sim: SimParams,
-    /// The scenario's policy (default: mean-shift).
+    /// The scenario's policy (default: critical).
     pub policy: PolicySpec,
     /// Output options.
     pub output: OutputOptions,

@@ -60,7 +60,9 @@ pub enum CoreError {
         reason: &'static str,
     },
     /// No policy has this name.
-    #[error("unknown policy '{name}' (known: shepherd, mean-shift, lookahead, average, farthest)")]
+    #[error(
+        "unknown policy '{name}' (known: critical, shepherd, mean-shift, lookahead, average, farthest)"
+    )]
     UnknownPolicy {
         /// The name given.
         name: String,

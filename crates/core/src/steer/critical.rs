@@ -244,10 +244,12 @@ fn escort_steps(slack: f64, r: f64, speed: f64) -> usize {
 /// The index and value of the largest value (the first on ties); `(0, −∞)` when none
 /// is larger than −∞.
 fn argmax(values: impl IntoIterator<Item = f64>) -> (usize, f64) {
-    values.into_iter().enumerate().fold(
-        (0, f64::NEG_INFINITY),
-        |(bi, bv), (i, v)| if v > bv { (i, v) } else { (bi, bv) },
-    )
+    values
+        .into_iter()
+        .enumerate()
+        .fold((0, f64::NEG_INFINITY), |(bi, bv), (i, v)| {
+            if v > bv { (i, v) } else { (bi, bv) }
+        })
 }
 
 impl<const D: usize> Policy<D> for Critical<D> {
@@ -268,7 +270,7 @@ impl<const D: usize> Policy<D> for Critical<D> {
                     Plan::Follow(i) => {
                         if let Some(a) = agents.iter().find(|a| a.index == i) {
                             if moving(&a.desired) {
-                                return a.desired;
+                                return snap(a.desired, ctx.allowed);
                             }
                         }
                     }
@@ -276,20 +278,21 @@ impl<const D: usize> Policy<D> for Critical<D> {
             }
         }
         let p = &self.params;
-        let farthest = agents
-            .iter()
-            .filter(|a| moving(&a.desired))
-            .fold(None::<&Agent<D>>, |b, a| match b {
-                Some(b) if b.remaining >= a.remaining => Some(b),
-                _ => Some(a),
-            });
+        let farthest =
+            agents
+                .iter()
+                .filter(|a| moving(&a.desired))
+                .fold(None::<&Agent<D>>, |b, a| match b {
+                    Some(b) if b.remaining >= a.remaining => Some(b),
+                    _ => Some(a),
+                });
         if std::mem::take(&mut self.escort_next) {
             // A gathering move has ended: escort the farthest robot home, as its
             // evaluation assumed.
             if let Some(a) = farthest {
                 let until = ctx.step + escort_steps(p.escort_slack, a.remaining, ctx.speed);
                 self.held = Some((Plan::Follow(a.index), until));
-                return a.desired;
+                return snap(a.desired, ctx.allowed);
             }
         }
         let world = World {
@@ -342,7 +345,11 @@ impl<const D: usize> Policy<D> for Critical<D> {
             .as_ref()
             .is_none_or(|(count, _)| *count != agents.len())
         {
-            let tail = order.iter().take(p.tail).map(|&j| agents[j].index).collect();
+            let tail = order
+                .iter()
+                .take(p.tail)
+                .map(|&j| agents[j].index)
+                .collect();
             self.tail = Some((agents.len(), tail));
         }
         let n = agents.len().min(p.sample);
@@ -407,7 +414,9 @@ impl<const D: usize> Policy<D> for Critical<D> {
             let (best, horizon) = (0..hs.len())
                 .map(|h| ((s0 - score(sums[h], maxs[h])) / hs[h] as f64, hs[h]))
                 .fold((f64::NEG_INFINITY, 0), |a, b| if b.0 > a.0 { b } else { a });
-            let turn = ctx.previous.map_or(0.0, |prev| angle(&prev, &unit(moves[0])));
+            let turn = ctx
+                .previous
+                .map_or(0.0, |prev| angle(&prev, &unit(moves[0])));
             (best - p.turn_penalty * turn, horizon)
         };
         let rates: Vec<(f64, usize)> = plans.par_iter().map(rate).collect();
@@ -481,7 +490,8 @@ impl<const D: usize> Policy<D> for Critical<D> {
             };
             let gathers: Vec<(usize, usize, usize)> = gather_dirs.par_iter().map(gather).collect();
             // More robots home first, then fewer steps; the first on ties.
-            let better = |a: (usize, usize), b: (usize, usize)| a.0 > b.0 || (a.0 == b.0 && a.1 < b.1);
+            let better =
+                |a: (usize, usize), b: (usize, usize)| a.0 > b.0 || (a.0 == b.0 && a.1 < b.1);
             let mut pick: Option<usize> = None;
             for (i, g) in gathers.iter().enumerate() {
                 let bar = pick.map_or(stay, |k| (gathers[k].0, gathers[k].1));
@@ -503,6 +513,6 @@ impl<const D: usize> Policy<D> for Critical<D> {
             Plan::Follow(j) => (Plan::Follow(agents[j].index), agents[j].desired),
         };
         self.held = Some((plan, ctx.step + hold));
-        u
+        snap(u, ctx.allowed)
     }
 }
