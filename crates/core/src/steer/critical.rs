@@ -25,8 +25,15 @@
 //!   direction leads to), then escort the farthest robot home. A gather is taken
 //!   when, estimated by sequential escorts of the farthest robot, it brings more of
 //!   the sample home, or as many sooner, than not gathering. The same comparison is
-//!   made once at the start, which is how an open swarm is first driven into a
-//!   corner.
+//!   made once at the start (there the look-ahead takes over after the gather), which
+//!   is how an open swarm is first driven into a corner.
+//!
+//! Measured on the example scenarios (see the README): every robot home on the
+//! channel, branch and obstacle maps, with and without noise σ = 0.3, in fewer steps
+//! than mean-shift (1495, 858 and 771 steps without noise, where mean-shift needs
+//! 2108, 1011 and strands 41 % on the obstacle map). It costs about 1–3 ms per step
+//! for hundreds to a thousand robots (the sample does not grow with the swarm), with
+//! single re-plans of 0.1–0.3 s when gathering is weighed.
 //!
 //! With a discrete actuator the fixed directions are the allowed ones and followed
 //! directions are snapped as the simulation does. The policy is deterministic: the
