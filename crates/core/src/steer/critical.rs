@@ -1,0 +1,525 @@
+//! Critical-path steering: plan by simulating, value progress per step, never stall.
+//!
+//! The time until the *last* robot is home is at least the largest remaining
+//! intrinsic distance, so the farthest robots are the critical path. The policy
+//! scores a state of the swarm by `S = mean δ + max_weight · max δ` over a sample of
+//! the robots (δ: remaining intrinsic distance, 0 once arrived) and, at every re-plan,
+//! chooses among candidate plans the one with the best **progress rate**
+//! `(S_now − S_after) / steps` at the best of its horizons, simulating the sample with
+//! the simulation's own wall sliding. A plan is either a fixed direction (which can
+//! push robots into walls, where they wait and gather) or *following one robot*: the
+//! common direction is that robot's desired direction at its (simulated) position,
+//! step after step, so the plan stays meaningful round bends over long horizons. The
+//! leaders tried are the farthest robot of each sector of desired directions. The
+//! chosen plan is held for the horizon it was scored at, so that what was promised is
+//! delivered.
+//!
+//! Two rules keep it from stalling, the weak point of greedy look-ahead:
+//! * the sample changes only when a robot arrives, so between arrivals `S` is one
+//!   function of the swarm's state and must fall at every re-plan (no cycles without
+//!   noise);
+//! * when no plan makes real progress (best rate at most `stall_rate`), it switches to
+//!   macro moves, scored by robots brought home per step: *escort* a leader until it
+//!   has arrived (robots in the same pocket travel with it), or *gather*: hold one
+//!   direction until the sample stops moving (robots pile up in the corners that
+//!   direction leads to), then escort the farthest robot home. A gather is taken
+//!   when, estimated by sequential escorts of the farthest robot, it brings more of
+//!   the sample home, or as many sooner, than not gathering. The same comparison is
+//!   made once at the start (there the look-ahead takes over after the gather), which
+//!   is how an open swarm is first driven into a corner.
+//!
+//! Measured on the example scenarios (see the README): every robot home on the
+//! channel, branch and obstacle maps, with and without noise σ = 0.3, in fewer steps
+//! than mean-shift (1495, 858 and 771 steps without noise, where mean-shift needs
+//! 2108, 1011 and strands 41 % on the obstacle map). It costs about 1–3 ms per step
+//! for hundreds to a thousand robots (the sample does not grow with the swarm), with
+//! single re-plans of 0.1–0.3 s when gathering is weighed.
+//!
+//! With a discrete actuator the fixed directions are the allowed ones and followed
+//! directions are snapped as the simulation does. The policy is deterministic: the
+//! candidates are scored in parallel but chosen in a fixed order.
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{Agent, Policy, StepContext, angle, evenly_spaced_nd, snap, unit};
+use crate::error::{CoreError, non_negative, positive};
+use crate::field::Field;
+use crate::grid::Grid;
+use crate::sim::slide;
+
+/// Parameters of [`Critical`]; `Default` is the tuned policy.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CriticalParams {
+    /// Evenly spaced fixed directions tried, when the actuator is unconstrained (with a
+    /// discrete actuator: its directions).
+    pub candidates: usize,
+    /// Sectors of desired directions: the farthest robot of each is a leader to follow.
+    pub leader_sectors: usize,
+    /// Look-ahead durations in steps; a plan is scored at the best of them and held
+    /// for that long.
+    pub horizons: Vec<usize>,
+    /// Robots simulated, evenly spread over the robots taking part.
+    pub sample: usize,
+    /// The farthest robots, simulated besides the sample (fixed until an arrival).
+    pub tail: usize,
+    /// Weight of the largest remaining distance against the mean in the score.
+    pub max_weight: f64,
+    /// Progress rate (score per step) lost per radian of turn from the previous
+    /// direction: a tie-breaker for smooth plans.
+    pub turn_penalty: f64,
+    /// Below this progress rate (per unit of speed), the swarm counts as stalled and
+    /// macro moves (escort, gather) are considered.
+    pub stall_rate: f64,
+    /// Evenly spaced directions tried for gathering (with a discrete actuator: its
+    /// directions).
+    pub gather_directions: usize,
+    /// An escort lasts until its leader has arrived, or at most this many times the
+    /// leader's remaining distance (plus 50 steps).
+    pub escort_slack: f64,
+}
+
+impl Default for CriticalParams {
+    fn default() -> Self {
+        Self {
+            candidates: 24,
+            leader_sectors: 8,
+            horizons: vec![16, 64, 160],
+            sample: 128,
+            tail: 16,
+            max_weight: 1.0,
+            turn_penalty: 5e-4,
+            stall_rate: 0.01,
+            gather_directions: 8,
+            escort_slack: 3.0,
+        }
+    }
+}
+
+/// A plan: a fixed direction, or following one robot's desired direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Plan<const D: usize> {
+    Fixed([f64; D]),
+    /// Position in the agent list while planning; robot index once held.
+    Follow(usize),
+}
+
+/// Critical-path steering; see the module documentation.
+#[derive(Debug, Clone)]
+pub struct Critical<const D: usize> {
+    params: CriticalParams,
+    /// The plan being held (robot index for a follower) and the step it ends at.
+    held: Option<(Plan<D>, usize)>,
+    /// The tail of the sample: agent count when chosen and robot indices.
+    tail: Option<(usize, Vec<usize>)>,
+    /// A gathering move is under way: escort the farthest robot when it ends.
+    escort_next: bool,
+}
+
+impl<const D: usize> Critical<D> {
+    /// A critical-path policy.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidParameter`] for zero candidates, sectors, sample, gather
+    /// directions or horizons, a negative weight, penalty or stall rate, or a
+    /// non-positive escort slack.
+    pub fn new(params: CriticalParams) -> Result<Self, CoreError> {
+        for (name, v) in [
+            ("candidates", params.candidates),
+            ("leader_sectors", params.leader_sectors),
+            ("sample", params.sample),
+            ("gather_directions", params.gather_directions),
+            (
+                "horizons",
+                params.horizons.iter().copied().min().unwrap_or(0),
+            ),
+        ] {
+            if v == 0 {
+                return Err(CoreError::InvalidParameter {
+                    name,
+                    value: 0.0,
+                    reason: "must be at least 1 (horizons: a non-empty list of positive step counts)",
+                });
+            }
+        }
+        non_negative("max_weight", params.max_weight)?;
+        non_negative("turn_penalty", params.turn_penalty)?;
+        non_negative("stall_rate", params.stall_rate)?;
+        positive("escort_slack", params.escort_slack)?;
+        let mut params = params;
+        params.horizons.sort_unstable();
+        params.horizons.dedup();
+        Ok(Self {
+            params,
+            held: None,
+            tail: None,
+            escort_next: false,
+        })
+    }
+}
+
+fn moving<const D: usize>(u: &[f64; D]) -> bool {
+    u.iter().any(|&x| x != 0.0)
+}
+
+/// What the plans are simulated with.
+struct World<'a, const D: usize> {
+    field: &'a Field<D>,
+    grid: &'a Grid<D>,
+    speed: f64,
+    allowed: &'a [[f64; D]],
+}
+
+impl<const D: usize> World<'_, D> {
+    fn remaining(&self, q: [f64; D]) -> f64 {
+        self.field.distance_at_point(q).unwrap_or(0.0)
+    }
+
+    /// The moves of following the desired direction from `q` (starting with `u`) for
+    /// at most `len` steps, until arrival.
+    fn follow(&self, mut q: [f64; D], mut u: [f64; D], len: usize) -> Vec<[f64; D]> {
+        let mut moves = Vec::with_capacity(len.min(4096));
+        for _ in 0..len {
+            if self.field.has_arrived(q) {
+                break;
+            }
+            let v = snap(u, self.allowed).map(|x| x * self.speed);
+            moves.push(v);
+            q = slide(self.grid, q, v);
+            if let Some((d, _)) = self.field.sample_with_distance(q) {
+                if moving(&d) {
+                    u = d;
+                }
+            }
+        }
+        moves
+    }
+
+    /// Apply `moves` to the robots not yet arrived.
+    fn apply(&self, qs: &mut [[f64; D]], done: &mut [bool], moves: &[[f64; D]]) {
+        for (q, d) in qs.iter_mut().zip(done.iter_mut()) {
+            for v in moves {
+                if *d {
+                    break;
+                }
+                *q = slide(self.grid, *q, *v);
+                *d = self.field.has_arrived(*q);
+            }
+        }
+    }
+
+    /// Sequential escorts of the farthest robot, each until it has arrived (a leader
+    /// that does not make it is given up), for at most `cap` steps: robots home and
+    /// steps taken.
+    fn escorts(
+        &self,
+        qs: &mut [[f64; D]],
+        done: &mut [bool],
+        slack: f64,
+        cap: usize,
+    ) -> (usize, usize) {
+        let mut t = 0;
+        while t < cap {
+            let lead = (0..qs.len())
+                .filter(|&i| !done[i])
+                .map(|i| (i, self.remaining(qs[i])))
+                .fold(None::<(usize, f64)>, |b, x| match b {
+                    Some(b) if b.1 >= x.1 => Some(b),
+                    _ => Some(x),
+                });
+            let Some((l, r)) = lead else { break };
+            let Some((u, _)) = self.field.sample_with_distance(qs[l]) else {
+                done[l] = true;
+                continue;
+            };
+            let len = (escort_steps(slack, r, self.speed)).min(cap - t);
+            let moves = self.follow(qs[l], u, len);
+            self.apply(qs, done, &moves);
+            t += moves.len();
+            done[l] = true;
+        }
+        (done.iter().filter(|&&d| d).count(), t)
+    }
+}
+
+/// Steps allowed for escorting a robot at remaining distance `r`.
+fn escort_steps(slack: f64, r: f64, speed: f64) -> usize {
+    (slack * r / speed) as usize + 50
+}
+
+/// The index and value of the largest value (the first on ties); `(0, −∞)` when none
+/// is larger than −∞.
+fn argmax(values: impl IntoIterator<Item = f64>) -> (usize, f64) {
+    values
+        .into_iter()
+        .enumerate()
+        .fold((0, f64::NEG_INFINITY), |(bi, bv), (i, v)| {
+            if v > bv { (i, v) } else { (bi, bv) }
+        })
+}
+
+impl<const D: usize> Policy<D> for Critical<D> {
+    fn name(&self) -> &'static str {
+        "critical"
+    }
+
+    fn direction(&mut self, ctx: &StepContext<'_, D>) -> [f64; D] {
+        let agents = ctx.agents;
+        if agents.is_empty() {
+            return ctx.previous.unwrap_or([0.0; D]);
+        }
+        // Hold the current plan.
+        if let Some((plan, until)) = self.held {
+            if ctx.step < until {
+                match plan {
+                    Plan::Fixed(u) => return u,
+                    Plan::Follow(i) => {
+                        if let Some(a) = agents.iter().find(|a| a.index == i) {
+                            if moving(&a.desired) {
+                                return snap(a.desired, ctx.allowed);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let p = &self.params;
+        let farthest =
+            agents
+                .iter()
+                .filter(|a| moving(&a.desired))
+                .fold(None::<&Agent<D>>, |b, a| match b {
+                    Some(b) if b.remaining >= a.remaining => Some(b),
+                    _ => Some(a),
+                });
+        if std::mem::take(&mut self.escort_next) {
+            // A gathering move has ended: escort the farthest robot home, as its
+            // evaluation assumed.
+            if let Some(a) = farthest {
+                let until = ctx.step + escort_steps(p.escort_slack, a.remaining, ctx.speed);
+                self.held = Some((Plan::Follow(a.index), until));
+                return snap(a.desired, ctx.allowed);
+            }
+        }
+        let world = World {
+            field: ctx.field,
+            grid: ctx.field.grid(),
+            speed: ctx.speed,
+            allowed: ctx.allowed,
+        };
+        // The robots by remaining distance, farthest first (ties: lowest index).
+        let mut order: Vec<usize> = (0..agents.len()).collect();
+        order.sort_by(|&a, &b| {
+            agents[b]
+                .remaining
+                .total_cmp(&agents[a].remaining)
+                .then(agents[a].index.cmp(&agents[b].index))
+        });
+        // Candidates: fixed directions, then leaders.
+        let fixed: Vec<[f64; D]> = if ctx.allowed.is_empty() {
+            evenly_spaced_nd::<D>(p.candidates)
+        } else {
+            ctx.allowed.to_vec()
+        };
+        let mut plans: Vec<Plan<D>> = fixed.into_iter().map(|u| Plan::Fixed(unit(u))).collect();
+        let sectors = p.leader_sectors;
+        let mut seen = vec![false; sectors];
+        for &j in &order {
+            let u = agents[j].desired;
+            if !moving(&u) {
+                continue;
+            }
+            let a = if D >= 2 { u[1].atan2(u[0]) } else { 0.0 };
+            let s = (((a + std::f64::consts::PI) / std::f64::consts::TAU * sectors as f64)
+                as usize)
+                .min(sectors - 1);
+            if !seen[s] {
+                seen[s] = true;
+                plans.push(Plan::Follow(j));
+            }
+        }
+        if let Some((Plan::Follow(i), _)) = self.held {
+            if let Some(j) = agents.iter().position(|a| a.index == i) {
+                plans.push(Plan::Follow(j));
+            }
+        }
+        // The sample: robots evenly spread over the swarm plus the farthest ones. Its
+        // members change only when a robot arrives, so that between arrivals the
+        // score is one function of the swarm's state (and plans cannot cycle).
+        if self
+            .tail
+            .as_ref()
+            .is_none_or(|(count, _)| *count != agents.len())
+        {
+            let tail = order
+                .iter()
+                .take(p.tail)
+                .map(|&j| agents[j].index)
+                .collect();
+            self.tail = Some((agents.len(), tail));
+        }
+        let n = agents.len().min(p.sample);
+        let mut sample: Vec<[f64; D]> = (0..n)
+            .map(|j| agents[j * agents.len() / n].position)
+            .collect();
+        if let Some((_, tail)) = &self.tail {
+            sample.extend(
+                agents
+                    .iter()
+                    .filter(|a| tail.contains(&a.index))
+                    .map(|a| a.position),
+            );
+        }
+        let m = sample.len() as f64;
+        let score = |sum: f64, max: f64| sum / m + p.max_weight * max;
+        let s0 = {
+            let (mut sum, mut max) = (0.0, 0.0f64);
+            for &q in sample.iter().filter(|q| !world.field.has_arrived(**q)) {
+                let s = world.remaining(q);
+                sum += s;
+                max = max.max(s);
+            }
+            score(sum, max)
+        };
+        let longest = *p.horizons.last().expect("validated non-empty");
+        let moves_of = |plan: &Plan<D>, len: usize| -> Vec<[f64; D]> {
+            match *plan {
+                Plan::Fixed(u) => vec![u.map(|x| x * ctx.speed); len],
+                Plan::Follow(j) => world.follow(agents[j].position, agents[j].desired, len),
+            }
+        };
+        // Best progress rate of a plan over the horizons, and that horizon.
+        let rate = |plan: &Plan<D>| -> (f64, usize) {
+            let moves = moves_of(plan, longest);
+            if moves.is_empty() {
+                return (f64::NEG_INFINITY, 0);
+            }
+            let mut hs: Vec<usize> = p.horizons.iter().map(|&h| h.min(moves.len())).collect();
+            hs.dedup();
+            let mut sums = vec![0.0; hs.len()];
+            let mut maxs = vec![0.0f64; hs.len()];
+            for &start in &sample {
+                let mut q = start;
+                let mut arrived = world.field.has_arrived(q);
+                let mut h = 0;
+                for (t, v) in moves.iter().enumerate() {
+                    if !arrived {
+                        q = slide(world.grid, q, *v);
+                        arrived = world.field.has_arrived(q);
+                    }
+                    while h < hs.len() && t + 1 == hs[h] {
+                        if !arrived {
+                            let s = world.remaining(q);
+                            sums[h] += s;
+                            maxs[h] = maxs[h].max(s);
+                        }
+                        h += 1;
+                    }
+                }
+            }
+            let (best, horizon) = (0..hs.len())
+                .map(|h| ((s0 - score(sums[h], maxs[h])) / hs[h] as f64, hs[h]))
+                .fold((f64::NEG_INFINITY, 0), |a, b| if b.0 > a.0 { b } else { a });
+            let turn = ctx
+                .previous
+                .map_or(0.0, |prev| angle(&prev, &unit(moves[0])));
+            (best - p.turn_penalty * turn, horizon)
+        };
+        let rates: Vec<(f64, usize)> = plans.par_iter().map(rate).collect();
+        let (mut best, best_rate) = argmax(rates.iter().map(|r| r.0));
+        let mut hold = rates[best].1.max(1);
+        let first = self.held.is_none();
+        if first || best_rate <= p.stall_rate * ctx.speed {
+            if !first {
+                // Stalled: escort the leader that brings the most sample robots home
+                // per step.
+                let home_rate = |plan: &Plan<D>| -> f64 {
+                    let Plan::Follow(j) = *plan else {
+                        return f64::NEG_INFINITY;
+                    };
+                    let len = escort_steps(p.escort_slack, agents[j].remaining, ctx.speed);
+                    let moves = moves_of(plan, len);
+                    if moves.is_empty() {
+                        return f64::NEG_INFINITY;
+                    }
+                    let mut qs = sample.clone();
+                    let mut done: Vec<bool> =
+                        qs.iter().map(|&q| world.field.has_arrived(q)).collect();
+                    world.apply(&mut qs, &mut done, &moves);
+                    done.iter().filter(|&&d| d).count() as f64 / moves.len() as f64
+                };
+                let home: Vec<f64> = plans.par_iter().map(home_rate).collect();
+                let (i, r) = argmax(home);
+                if let (true, Plan::Follow(j)) = (r > f64::NEG_INFINITY, plans[i]) {
+                    best = i;
+                    hold = escort_steps(p.escort_slack, agents[j].remaining, ctx.speed);
+                }
+            }
+            // Gathering, compared with not gathering, both finished by sequential
+            // escorts: (robots home, steps).
+            let gather_dirs: Vec<[f64; D]> = if ctx.allowed.is_empty() {
+                evenly_spaced_nd::<D>(p.gather_directions)
+            } else {
+                ctx.allowed.to_vec()
+            };
+            let cap = (world.grid.shape().iter().sum::<usize>() as f64 / ctx.speed) as usize;
+            let fresh = || {
+                let done: Vec<bool> = sample.iter().map(|&q| world.field.has_arrived(q)).collect();
+                (sample.clone(), done)
+            };
+            let stay = {
+                let (mut qs, mut done) = fresh();
+                world.escorts(&mut qs, &mut done, p.escort_slack, 4 * cap)
+            };
+            let gather = |u: &[f64; D]| -> (usize, usize, usize) {
+                let v = u.map(|x| x * ctx.speed);
+                let (mut qs, mut done) = fresh();
+                let mut held = 0;
+                while held < cap {
+                    let mut moved = false;
+                    for (q, d) in qs.iter_mut().zip(done.iter_mut()) {
+                        if *d {
+                            continue;
+                        }
+                        let r = slide(world.grid, *q, v);
+                        moved |= (0..D).any(|k| (r[k] - q[k]).abs() > 1e-6);
+                        *q = r;
+                        *d = world.field.has_arrived(r);
+                    }
+                    held += 1;
+                    if !moved {
+                        break;
+                    }
+                }
+                let (home, t) = world.escorts(&mut qs, &mut done, p.escort_slack, 4 * cap);
+                (home, held + t, held)
+            };
+            let gathers: Vec<(usize, usize, usize)> = gather_dirs.par_iter().map(gather).collect();
+            // More robots home first, then fewer steps; the first on ties.
+            let better =
+                |a: (usize, usize), b: (usize, usize)| a.0 > b.0 || (a.0 == b.0 && a.1 < b.1);
+            let mut pick: Option<usize> = None;
+            for (i, g) in gathers.iter().enumerate() {
+                let bar = pick.map_or(stay, |k| (gathers[k].0, gathers[k].1));
+                if better((g.0, g.1), bar) {
+                    pick = Some(i);
+                }
+            }
+            if let Some(i) = pick {
+                plans.push(Plan::Fixed(unit(gather_dirs[i])));
+                best = plans.len() - 1;
+                hold = gathers[i].2.max(1);
+                // At the start the look-ahead takes over after gathering; a gather out
+                // of a stall is finished by an escort, as evaluated.
+                self.escort_next = !first;
+            }
+        }
+        let (plan, u) = match plans[best] {
+            Plan::Fixed(u) => (Plan::Fixed(u), u),
+            Plan::Follow(j) => (Plan::Follow(agents[j].index), agents[j].desired),
+        };
+        self.held = Some((plan, ctx.step + hold));
+        snap(u, ctx.allowed)
+    }
+}
