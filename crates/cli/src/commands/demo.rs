@@ -173,7 +173,8 @@ fn steering(args: &DemoArgs) -> Result<()> {
     paper_rig(args, prepared.into_iter().map(|(p, _, _)| p).collect())
 }
 
-/// Trials under the `paper-rig` preset: what the real rig should show.
+/// Trials of the paper's mean-shift under the `paper-rig` preset: what the paper's
+/// rig showed.
 fn paper_rig(args: &DemoArgs, prepared: Vec<crate::scenario::Prepared>) -> Result<()> {
     const TRIALS: usize = 20;
     let preset = Preset::named("paper-rig")?;
@@ -193,7 +194,9 @@ fn paper_rig(args: &DemoArgs, prepared: Vec<crate::scenario::Prepared>) -> Resul
             out: Some(args.out.join(format!("{}-paper-rig", prep.name))),
             ..output.clone()
         };
-        super::trials::run_policies(&prep, &[PolicySpec::default()], TRIALS, &out)?;
+        // The preset reproduces the paper's numbers with the paper's policy.
+        let mean_shift = PolicySpec::from_name("mean-shift")?;
+        super::trials::run_policies(&prep, &[mean_shift], TRIALS, &out)?;
     }
     Ok(())
 }
