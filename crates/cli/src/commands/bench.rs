@@ -24,7 +24,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let distance = crate::bench::distance_error(201);
     let rows = crate::bench::run(&args.sizes, args.repeats)?;
     let robots: Vec<usize> = args.robots.clone();
-    let step_rows = crate::bench::steps(1024, &robots, &["lookahead", "mean-shift"], 9)?;
+    let step_rows = crate::bench::steps(1024, &robots, &["critical", "mean-shift"], 9)?;
     if args.json {
         let v =
             serde_json::json!({ "fields": rows, "distance_error": distance, "steps": step_rows });
