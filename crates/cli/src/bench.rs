@@ -207,7 +207,7 @@ pub fn steps(
     repeats: usize,
 ) -> anyhow::Result<Vec<StepRow>> {
     use swarmsteer_core::sim::{SimParams, Swarm, advance, agents};
-    use swarmsteer_core::steer::{PolicySpec, StepContext};
+    use swarmsteer_core::steer::PolicySpec;
     let map = bench_map(size);
     let solver = FieldSolver::new(map.canvas.clone().into_grid(), FieldParams::default())?;
     let field = solver.solve(&Target::point(map.target))?;
@@ -235,15 +235,7 @@ pub fn steps(
             for step in 0..repeats.max(3) {
                 let t = Instant::now();
                 let a = agents(&field, &swarm, params.sampling);
-                let ctx = StepContext {
-                    field: &field,
-                    agents: &a,
-                    step,
-                    previous,
-                    speed: params.speed,
-                    allowed: &[],
-                    seed: 0,
-                };
+                let ctx = params.context(&field, &a, step, previous, &[], &[]);
                 let u = policy.direction(&ctx);
                 decide_t.push(t.elapsed().as_secs_f64());
                 advance(&field, &mut swarm, u, step, &params);

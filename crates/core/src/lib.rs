@@ -38,6 +38,7 @@ pub mod field;
 pub mod grid;
 pub mod layout;
 pub mod maps;
+pub mod motion;
 pub mod sim;
 pub mod solver;
 pub mod steer;

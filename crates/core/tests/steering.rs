@@ -2,6 +2,7 @@
 //! policies behave as documented.
 
 use swarmsteer_core::maps;
+use swarmsteer_core::motion::{Motion, RobotModel};
 use swarmsteer_core::sim::{
     Arrival, Driver, RobotState, SimParams, Swarm, agents, simulate, slide, spawn_in_regions,
 };
@@ -177,6 +178,10 @@ fn policies_return_unit_vectors_and_respect_a_discrete_actuator() {
                 speed: 1.0,
                 allowed,
                 seed: 3,
+                motion: Motion::Slide,
+                robots: RobotModel::default(),
+                arrival: Arrival::Absorb,
+                factors: &[],
             };
             let u = swarmsteer_core::steer::snap(p.direction(&ctx), allowed);
             let n = u[0].hypot(u[1]);
@@ -222,6 +227,10 @@ fn mean_shift_follows_the_weighted_majority_within_its_window() {
         speed: 1.0,
         allowed: &[],
         seed: 0,
+        motion: Motion::Slide,
+        robots: RobotModel::default(),
+        arrival: Arrival::Absorb,
+        factors: &[],
     };
     let u = ms.direction(&ctx);
     assert!(u[0] < -0.99, "{u:?}");
@@ -298,6 +307,10 @@ fn the_escort_rule_takes_over_after_the_patience_runs_out() {
             speed: 1.0,
             allowed: &[],
             seed: 0,
+            motion: Motion::Slide,
+            robots: RobotModel::default(),
+            arrival: Arrival::Absorb,
+            factors: &[],
         };
         assert_eq!(
             p.direction(&ctx),
@@ -313,6 +326,10 @@ fn the_escort_rule_takes_over_after_the_patience_runs_out() {
         speed: 1.0,
         allowed: &[],
         seed: 0,
+        motion: Motion::Slide,
+        robots: RobotModel::default(),
+        arrival: Arrival::Absorb,
+        factors: &[],
     };
     assert_eq!(
         p.direction(&ctx),
@@ -360,7 +377,6 @@ fn short_moves_along_walls_never_cross_them() {
 
 #[test]
 fn stuck_robots_stay_put_and_leave_the_steering() {
-    use swarmsteer_core::sim::RobotModel;
     let field = branch_field();
     let start = leaves(&field, 60);
     let params = SimParams {

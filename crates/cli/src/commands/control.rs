@@ -10,7 +10,7 @@ use std::io::{BufRead, Write};
 use anyhow::Result;
 use serde::Deserialize;
 use swarmsteer_core::sim::{Arrival, SimParams};
-use swarmsteer_core::steer::{Agent, PolicySpec, StepContext, evenly_spaced, snap};
+use swarmsteer_core::steer::{Agent, PolicySpec, evenly_spaced, snap};
 use swarmsteer_core::{Field, FieldSolver, Target};
 
 use crate::cli::{ArrivalArg, ControlArgs};
@@ -128,15 +128,14 @@ impl Controller {
                 })
             })
             .collect();
-        let ctx = StepContext {
-            field: &self.field,
-            agents: &agents,
-            step: self.step,
-            previous: self.previous,
-            speed: self.sim.speed,
-            allowed: &self.allowed,
-            seed: self.sim.seed,
-        };
+        let ctx = self.sim.context(
+            &self.field,
+            &agents,
+            self.step,
+            self.previous,
+            &self.allowed,
+            &[],
+        );
         let u = snap(self.policy.direction(&ctx), &self.allowed);
         if u != [0.0; 2] {
             self.previous = Some(u);

@@ -11,9 +11,6 @@
 //!
 //! [`run_trials`] repeats a run with many seeds in parallel (Monte Carlo).
 
-mod motion;
-mod random;
-mod robots;
 mod spawn;
 mod trials;
 
@@ -22,27 +19,16 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-pub use motion::{slide, slide_with_contact};
-pub use random::trial_seed;
-pub use robots::{PRESETS, Preset, Response, RobotModel};
+pub use crate::motion::{
+    Arrival, Motion, PRESETS, Preset, Response, RobotModel, slide, slide_with_contact, trial_seed,
+};
 pub use spawn::spawn_in_regions;
 pub use trials::{Summary, TrialDriver, reach_band, run_trials};
 
 use crate::error::{CoreError, non_negative, positive};
 use crate::field::{Field, Sampling};
+use crate::motion::{Rollout, random};
 use crate::steer::{Agent, Policy, StepContext, evenly_spaced, snap};
-
-/// What happens at the target.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum Arrival {
-    /// An arrived robot stays and is counted for good.
-    #[default]
-    Absorb,
-    /// Robots are not captured: they keep moving and may leave again; the reached
-    /// count is the number inside the target at each step.
-    Continue,
-}
 
 /// The state of one robot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -79,6 +65,8 @@ pub struct SimParams {
     pub sampling: Sampling,
     /// How real robots differ from ideal ones (the `[robots]` section).
     pub robots: RobotModel,
+    /// How moves meet walls: continuous sliding, or the grid world.
+    pub motion: Motion,
 }
 
 impl Default for SimParams {
@@ -92,6 +80,7 @@ impl Default for SimParams {
             directions: None,
             sampling: Sampling::Bilinear,
             robots: RobotModel::default(),
+            motion: Motion::Slide,
         }
     }
 }
@@ -121,7 +110,103 @@ impl SimParams {
                 });
             }
         }
+        if self.motion == Motion::Grid {
+            let bad = |name, value, reason| {
+                Err(CoreError::InvalidParameter {
+                    name,
+                    value,
+                    reason,
+                })
+            };
+            if let Some(n) = self.directions.filter(|n| *n != 4 && *n != 8) {
+                return bad(
+                    "directions",
+                    n as f64,
+                    "grid motion has 8 directions, or 4 with --directions 4",
+                );
+            }
+            if self.speed != 1.0 {
+                return bad(
+                    "speed",
+                    self.speed,
+                    "grid motion moves one cell per step: the speed must be 1",
+                );
+            }
+            if self.noise != 0.0 {
+                return bad(
+                    "noise",
+                    self.noise,
+                    "grid motion has no Brownian noise: the noise must be 0",
+                );
+            }
+            if self.robots.speed_cv != 0.0 {
+                return bad(
+                    "robots.speed_cv",
+                    self.robots.speed_cv,
+                    "grid motion moves every robot one cell per step: the speed spread must be 0",
+                );
+            }
+        }
         Ok(())
+    }
+
+    /// The directions the actuator can produce (empty: any direction): `directions`
+    /// evenly spaced angles, and under grid motion 8 unless told 4.
+    pub fn allowed<const D: usize>(&self) -> Vec<[f64; D]> {
+        let n = match (self.directions, self.motion) {
+            (Some(n), _) => n,
+            (None, Motion::Grid) => 8,
+            (None, Motion::Slide) => return Vec::new(),
+        };
+        if D != 2 {
+            return Vec::new();
+        }
+        evenly_spaced(n)
+            .into_iter()
+            .map(|[c, s]| {
+                let mut v = [0.0; D];
+                v[0] = c;
+                v[1] = s;
+                v
+            })
+            .collect()
+    }
+
+    /// What a policy sees at `step`: these settings with the field, the agents, the
+    /// previous direction, the actuator's directions and the robots' speed factors.
+    pub fn context<'a, const D: usize>(
+        &self,
+        field: &'a Field<D>,
+        agents: &'a [Agent<D>],
+        step: usize,
+        previous: Option<[f64; D]>,
+        allowed: &'a [[f64; D]],
+        factors: &'a [f64],
+    ) -> StepContext<'a, D> {
+        StepContext {
+            field,
+            agents,
+            step,
+            previous,
+            speed: self.speed,
+            allowed,
+            seed: self.seed,
+            motion: self.motion,
+            robots: self.robots,
+            arrival: self.arrival,
+            factors,
+        }
+    }
+
+    /// The motion of one step, as the simulation and the planners see it.
+    pub fn rollout<'a, const D: usize>(&self, field: &'a Field<D>) -> Rollout<'a, D> {
+        Rollout {
+            field,
+            motion: self.motion,
+            speed: self.speed,
+            robots: self.robots,
+            arrival: self.arrival,
+        }
     }
 }
 
@@ -316,16 +401,15 @@ pub fn advance<const D: usize>(
     step: usize,
     params: &SimParams,
 ) -> usize {
-    let grid = field.grid();
+    let roll = params.rollout(field);
     let model = params.robots;
-    let v = model.respond(u).map(|x| x * params.speed);
     let (sigma, seed, arrival) = (params.noise, params.seed, params.arrival);
     let sticks = model.sticks();
     let move_one = |(i, ((p, s), &f)): (usize, ((&mut [f64; D], &mut RobotState), &f64))| {
         if *s != RobotState::Active {
             return;
         }
-        let mut d = v.map(|x| x * f);
+        let mut d = roll.velocity(u, f);
         let mut rng = (sigma > 0.0 || sticks).then(|| random::step_rng(seed, step, i));
         if let (true, Some(rng)) = (sigma > 0.0, rng.as_mut()) {
             for k in (0..D).step_by(2) {
@@ -336,7 +420,7 @@ pub fn advance<const D: usize>(
                 }
             }
         }
-        let (q, on_wall) = slide_with_contact(grid, *p, d);
+        let (q, on_wall) = roll.apply(*p, d);
         *p = q;
         if arrival == Arrival::Absorb && field.has_arrived(*p) {
             *s = RobotState::Arrived;
@@ -405,18 +489,12 @@ pub fn simulate<const D: usize>(
 ) -> Result<RunOutcome<D>, CoreError> {
     params.validate()?;
     let t0 = Instant::now();
-    let allowed: Vec<[f64; D]> = match params.directions {
-        Some(n) if D == 2 => evenly_spaced(n)
-            .into_iter()
-            .map(|[c, s]| {
-                let mut v = [0.0; D];
-                v[0] = c;
-                v[1] = s;
-                v
-            })
-            .collect(),
-        _ => Vec::new(),
-    };
+    let allowed: Vec<[f64; D]> = params.allowed();
+    // Under grid motion every robot starts on the centre of its cell.
+    let roll = params.rollout(field);
+    for p in &mut swarm.positions {
+        *p = roll.settle(*p);
+    }
     // Robots starting on the target have arrived.
     if params.arrival == Arrival::Absorb {
         for (p, s) in swarm.positions.iter().zip(swarm.states.iter_mut()) {
@@ -441,15 +519,7 @@ pub fn simulate<const D: usize>(
             Driver::Plan(plan) => plan[step],
             Driver::Policy(policy) => {
                 let agents = agents(field, swarm, params.sampling);
-                let ctx = StepContext {
-                    field,
-                    agents: &agents,
-                    step,
-                    previous,
-                    speed: params.speed,
-                    allowed: &allowed,
-                    seed: params.seed,
-                };
+                let ctx = params.context(field, &agents, step, previous, &allowed, &swarm.speed);
                 snap(policy.direction(&ctx), &allowed)
             }
         };
@@ -461,6 +531,10 @@ pub fn simulate<const D: usize>(
         observe(step, swarm, u);
         if u.iter().any(|&x| x != 0.0) {
             previous = Some(u);
+        }
+        if params.arrival == Arrival::Continue && agents_total > 0 && reached == agents_total {
+            // Every robot is inside the target at once: gathered.
+            break;
         }
     }
     let reached = count_reached(field, swarm, params.arrival);

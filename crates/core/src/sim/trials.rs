@@ -7,10 +7,10 @@
 
 use rayon::prelude::*;
 
-use super::random::trial_seed;
 use super::{Driver, RunOutcome, SimParams, Swarm, simulate};
 use crate::error::CoreError;
 use crate::field::Field;
+use crate::motion::trial_seed;
 use crate::steer::PolicySpec;
 
 /// What drives every trial.

@@ -45,8 +45,7 @@ use serde::{Deserialize, Serialize};
 use super::{Agent, Policy, StepContext, angle, evenly_spaced_nd, snap, unit};
 use crate::error::{CoreError, non_negative, positive};
 use crate::field::Field;
-use crate::grid::Grid;
-use crate::sim::slide;
+use crate::motion::Rollout;
 
 /// Parameters of [`Critical`]; `Default` is the tuned policy.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -166,7 +165,7 @@ fn moving<const D: usize>(u: &[f64; D]) -> bool {
 /// What the plans are simulated with.
 struct World<'a, const D: usize> {
     field: &'a Field<D>,
-    grid: &'a Grid<D>,
+    roll: Rollout<'a, D>,
     speed: f64,
     allowed: &'a [[f64; D]],
 }
@@ -176,17 +175,17 @@ impl<const D: usize> World<'_, D> {
         self.field.distance_at_point(q).unwrap_or(0.0)
     }
 
-    /// The moves of following the desired direction from `q` (starting with `u`) for
-    /// at most `len` steps, until arrival.
-    fn follow(&self, mut q: [f64; D], mut u: [f64; D], len: usize) -> Vec<[f64; D]> {
+    /// The commands of following the desired direction from `q` (starting with `u`)
+    /// for at most `len` steps, until arrival, for a robot with speed factor `f`.
+    fn follow(&self, mut q: [f64; D], mut u: [f64; D], f: f64, len: usize) -> Vec<[f64; D]> {
         let mut moves = Vec::with_capacity(len.min(4096));
         for _ in 0..len {
             if self.field.has_arrived(q) {
                 break;
             }
-            let v = snap(u, self.allowed).map(|x| x * self.speed);
+            let v = snap(self.roll.robots.command_for(u), self.allowed);
             moves.push(v);
-            q = slide(self.grid, q, v);
+            q = self.roll.step(q, v, f);
             if let Some((d, _)) = self.field.sample_with_distance(q) {
                 if moving(&d) {
                     u = d;
@@ -196,14 +195,14 @@ impl<const D: usize> World<'_, D> {
         moves
     }
 
-    /// Apply `moves` to the robots not yet arrived.
-    fn apply(&self, qs: &mut [[f64; D]], done: &mut [bool], moves: &[[f64; D]]) {
-        for (q, d) in qs.iter_mut().zip(done.iter_mut()) {
+    /// Apply the commands `moves` to the robots not yet arrived (speed factors `fs`).
+    fn apply(&self, qs: &mut [[f64; D]], fs: &[f64], done: &mut [bool], moves: &[[f64; D]]) {
+        for ((q, d), &f) in qs.iter_mut().zip(done.iter_mut()).zip(fs) {
             for v in moves {
                 if *d {
                     break;
                 }
-                *q = slide(self.grid, *q, *v);
+                *q = self.roll.step(*q, *v, f);
                 *d = self.field.has_arrived(*q);
             }
         }
@@ -215,6 +214,7 @@ impl<const D: usize> World<'_, D> {
     fn escorts(
         &self,
         qs: &mut [[f64; D]],
+        fs: &[f64],
         done: &mut [bool],
         slack: f64,
         cap: usize,
@@ -234,8 +234,8 @@ impl<const D: usize> World<'_, D> {
                 continue;
             };
             let len = (escort_steps(slack, r, self.speed)).min(cap - t);
-            let moves = self.follow(qs[l], u, len);
-            self.apply(qs, done, &moves);
+            let moves = self.follow(qs[l], u, fs[l], len);
+            self.apply(qs, fs, done, &moves);
             t += moves.len();
             done[l] = true;
         }
@@ -277,7 +277,7 @@ impl<const D: usize> Policy<D> for Critical<D> {
                     Plan::Follow(i) => {
                         if let Some(a) = agents.iter().find(|a| a.index == i) {
                             if moving(&a.desired) {
-                                return snap(a.desired, ctx.allowed);
+                                return snap(ctx.robots.command_for(a.desired), ctx.allowed);
                             }
                         }
                     }
@@ -299,12 +299,12 @@ impl<const D: usize> Policy<D> for Critical<D> {
             if let Some(a) = farthest {
                 let until = ctx.step + escort_steps(p.escort_slack, a.remaining, ctx.speed);
                 self.held = Some((Plan::Follow(a.index), until));
-                return snap(a.desired, ctx.allowed);
+                return snap(ctx.robots.command_for(a.desired), ctx.allowed);
             }
         }
         let world = World {
             field: ctx.field,
-            grid: ctx.field.grid(),
+            roll: ctx.rollout(),
             speed: ctx.speed,
             allowed: ctx.allowed,
         };
@@ -360,17 +360,12 @@ impl<const D: usize> Policy<D> for Critical<D> {
             self.tail = Some((agents.len(), tail));
         }
         let n = agents.len().min(p.sample);
-        let mut sample: Vec<[f64; D]> = (0..n)
-            .map(|j| agents[j * agents.len() / n].position)
-            .collect();
+        let mut members: Vec<&Agent<D>> = (0..n).map(|j| &agents[j * agents.len() / n]).collect();
         if let Some((_, tail)) = &self.tail {
-            sample.extend(
-                agents
-                    .iter()
-                    .filter(|a| tail.contains(&a.index))
-                    .map(|a| a.position),
-            );
+            members.extend(agents.iter().filter(|a| tail.contains(&a.index)));
         }
+        let sample: Vec<[f64; D]> = members.iter().map(|a| a.position).collect();
+        let factors: Vec<f64> = members.iter().map(|a| ctx.factor(a.index)).collect();
         let m = sample.len() as f64;
         let score = |sum: f64, max: f64| sum / m + p.max_weight * max;
         let s0 = {
@@ -385,8 +380,13 @@ impl<const D: usize> Policy<D> for Critical<D> {
         let longest = *p.horizons.last().expect("validated non-empty");
         let moves_of = |plan: &Plan<D>, len: usize| -> Vec<[f64; D]> {
             match *plan {
-                Plan::Fixed(u) => vec![u.map(|x| x * ctx.speed); len],
-                Plan::Follow(j) => world.follow(agents[j].position, agents[j].desired, len),
+                Plan::Fixed(u) => vec![u; len],
+                Plan::Follow(j) => world.follow(
+                    agents[j].position,
+                    agents[j].desired,
+                    ctx.factor(agents[j].index),
+                    len,
+                ),
             }
         };
         // Best progress rate of a plan over the horizons, and that horizon.
@@ -399,13 +399,13 @@ impl<const D: usize> Policy<D> for Critical<D> {
             hs.dedup();
             let mut sums = vec![0.0; hs.len()];
             let mut maxs = vec![0.0f64; hs.len()];
-            for &start in &sample {
+            for (&start, &f) in sample.iter().zip(&factors) {
                 let mut q = start;
                 let mut arrived = world.field.has_arrived(q);
                 let mut h = 0;
                 for (t, v) in moves.iter().enumerate() {
                     if !arrived {
-                        q = slide(world.grid, q, *v);
+                        q = world.roll.step(q, *v, f);
                         arrived = world.field.has_arrived(q);
                     }
                     while h < hs.len() && t + 1 == hs[h] {
@@ -446,7 +446,7 @@ impl<const D: usize> Policy<D> for Critical<D> {
                     let mut qs = sample.clone();
                     let mut done: Vec<bool> =
                         qs.iter().map(|&q| world.field.has_arrived(q)).collect();
-                    world.apply(&mut qs, &mut done, &moves);
+                    world.apply(&mut qs, &factors, &mut done, &moves);
                     done.iter().filter(|&&d| d).count() as f64 / moves.len() as f64
                 };
                 let home: Vec<f64> = plans.par_iter().map(home_rate).collect();
@@ -463,26 +463,25 @@ impl<const D: usize> Policy<D> for Critical<D> {
             } else {
                 ctx.allowed.to_vec()
             };
-            let cap = (world.grid.shape().iter().sum::<usize>() as f64 / ctx.speed) as usize;
+            let cap = (world.roll.grid().shape().iter().sum::<usize>() as f64 / ctx.speed) as usize;
             let fresh = || {
                 let done: Vec<bool> = sample.iter().map(|&q| world.field.has_arrived(q)).collect();
                 (sample.clone(), done)
             };
             let stay = {
                 let (mut qs, mut done) = fresh();
-                world.escorts(&mut qs, &mut done, p.escort_slack, 4 * cap)
+                world.escorts(&mut qs, &factors, &mut done, p.escort_slack, 4 * cap)
             };
             let gather = |u: &[f64; D]| -> (usize, usize, usize) {
-                let v = u.map(|x| x * ctx.speed);
                 let (mut qs, mut done) = fresh();
                 let mut held = 0;
                 while held < cap {
                     let mut moved = false;
-                    for (q, d) in qs.iter_mut().zip(done.iter_mut()) {
+                    for ((q, d), &f) in qs.iter_mut().zip(done.iter_mut()).zip(&factors) {
                         if *d {
                             continue;
                         }
-                        let r = slide(world.grid, *q, v);
+                        let r = world.roll.step(*q, *u, f);
                         moved |= (0..D).any(|k| (r[k] - q[k]).abs() > 1e-6);
                         *q = r;
                         *d = world.field.has_arrived(r);
@@ -492,7 +491,8 @@ impl<const D: usize> Policy<D> for Critical<D> {
                         break;
                     }
                 }
-                let (home, t) = world.escorts(&mut qs, &mut done, p.escort_slack, 4 * cap);
+                let (home, t) =
+                    world.escorts(&mut qs, &factors, &mut done, p.escort_slack, 4 * cap);
                 (home, held + t, held)
             };
             let gathers: Vec<(usize, usize, usize)> = gather_dirs.par_iter().map(gather).collect();
@@ -517,7 +517,10 @@ impl<const D: usize> Policy<D> for Critical<D> {
         }
         let (plan, u) = match plans[best] {
             Plan::Fixed(u) => (Plan::Fixed(u), u),
-            Plan::Follow(j) => (Plan::Follow(agents[j].index), agents[j].desired),
+            Plan::Follow(j) => (
+                Plan::Follow(agents[j].index),
+                ctx.robots.command_for(agents[j].desired),
+            ),
         };
         self.held = Some((plan, ctx.step + hold));
         snap(u, ctx.allowed)

@@ -25,7 +25,6 @@ use serde::{Deserialize, Serialize};
 
 use super::{Policy, StepContext, angle, evenly_spaced_nd, unit};
 use crate::error::{CoreError, non_negative};
-use crate::sim::slide;
 
 /// Parameters of [`Lookahead`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -136,23 +135,23 @@ impl<const D: usize> Policy<D> for Lookahead {
         let cands: Vec<[f64; D]> = cands.into_iter().map(unit).collect();
         // Sample: evenly spread over the agents, deterministic.
         let n = agents.len().min(p.sample);
-        let sample: Vec<[f64; D]> = (0..n)
-            .map(|j| agents[j * agents.len() / n].position)
+        let sample: Vec<([f64; D], f64)> = (0..n)
+            .map(|j| &agents[j * agents.len() / n])
+            .map(|a| (a.position, ctx.factor(a.index)))
             .collect();
         let field = ctx.field;
-        let grid = field.grid();
+        let roll = ctx.rollout();
         let longest = *p.horizons.last().expect("validated non-empty");
         // Best (score, horizon index) of one candidate.
         let score = |u: &[f64; D]| -> f64 {
-            let v = u.map(|x| x * ctx.speed);
             let mut totals = vec![0.0; p.horizons.len()];
-            for &start in &sample {
+            for &(start, f) in &sample {
                 let mut q = start;
                 let mut arrived = field.has_arrived(q);
                 let mut h = 0;
                 for t in 1..=longest {
                     if !arrived {
-                        q = slide(grid, q, v);
+                        q = roll.step(q, *u, f);
                         arrived = field.has_arrived(q);
                     }
                     if t == p.horizons[h] {

@@ -40,6 +40,7 @@ pub use mean_shift::{MeanShift, MeanShiftParams};
 
 use crate::error::CoreError;
 use crate::field::Field;
+use crate::motion::{Arrival, Motion, RobotModel, Rollout};
 
 /// What a policy knows about one robot taking part in this step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -75,6 +76,34 @@ pub struct StepContext<'a, const D: usize> {
     pub allowed: &'a [[f64; D]],
     /// Seed for any randomness of the policy.
     pub seed: u64,
+    /// The motion model robots move with.
+    pub motion: Motion,
+    /// The robot model (response and speed spread are predictable; see
+    /// [`StepContext::rollout`]).
+    pub robots: RobotModel,
+    /// What happens at the target.
+    pub arrival: Arrival,
+    /// Each robot's speed factor, by robot index (empty: all 1).
+    pub factors: &'a [f64],
+}
+
+impl<'a, const D: usize> StepContext<'a, D> {
+    /// The motion the robots will meet, for simulating plans: the same [`Rollout`] the
+    /// simulation moves them with.
+    pub fn rollout(&self) -> Rollout<'a, D> {
+        Rollout {
+            field: self.field,
+            motion: self.motion,
+            speed: self.speed,
+            robots: self.robots,
+            arrival: self.arrival,
+        }
+    }
+
+    /// The speed factor of robot `index`.
+    pub fn factor(&self, index: usize) -> f64 {
+        self.factors.get(index).copied().unwrap_or(1.0)
+    }
 }
 
 /// A steering policy: one common direction per step.

@@ -162,6 +162,21 @@ impl RobotModel {
         }
     }
 
+    /// The field direction to command so that robots move along `v`: the inverse of
+    /// [`RobotModel::respond`].
+    pub fn command_for<const D: usize>(&self, v: [f64; D]) -> [f64; D] {
+        match self.response {
+            Response::Offset { angle_deg } if D >= 2 => Self {
+                response: Response::Offset {
+                    angle_deg: -angle_deg,
+                },
+                ..*self
+            }
+            .respond(v),
+            _ => v,
+        }
+    }
+
     /// The speed factor of robot `i` for a run with `seed` (mean 1, coefficient of
     /// variation `speed_cv`, log-normal; exactly 1 when `speed_cv` is 0).
     pub fn speed_factor(&self, seed: u64, i: usize) -> f64 {

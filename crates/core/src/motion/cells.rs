@@ -1,0 +1,351 @@
+//! The grid world as an automaton, for planners: free cells are states, the
+//! actuator's moves are letters, and a swarm is the set of occupied cells.
+//!
+//! Under [`Motion::Grid`](super::Motion::Grid) robots never interact and two robots on
+//! one cell move together for good, so a planner needs only the *occupied cells* (with
+//! how many robots each holds): their number never grows, and a step is one table
+//! look-up per occupied cell. [`CellWorld`] holds that table, the target cells and the
+//! exact step count from every cell to the target (a breadth-first search over the
+//! moves), which gives the lower bound on any gathering: a move shortens a robot's
+//! step count by at most one.
+
+use std::collections::VecDeque;
+
+use crate::field::Field;
+use crate::layout::Layout;
+
+use super::grid::lattice_step;
+
+/// "No cell" / "unreachable" marker.
+pub const NONE: u32 = u32::MAX;
+
+/// The free cells connected to the target, their moves and step counts to the target.
+#[derive(Debug, Clone)]
+pub struct CellWorld<const D: usize> {
+    layout: Layout<D>,
+    /// Padded node index → cell (or [`NONE`]).
+    cell_of: Vec<u32>,
+    coords: Vec<[isize; D]>,
+    directions: Vec<[f64; D]>,
+    /// `next[c * moves + m]`: where a robot on cell `c` ends under move `m`.
+    next: Vec<u32>,
+    to_target: Vec<u32>,
+    in_target: Vec<bool>,
+    /// The target this world was built for (position, radius), to notice a new one.
+    key: ([f64; D], f64),
+}
+
+/// Occupied cells, sorted and distinct, with the number of robots on each.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Hash)]
+pub struct Occupied {
+    /// The cells, ascending.
+    pub cells: Vec<u32>,
+    /// Robots on each cell.
+    pub counts: Vec<u32>,
+}
+
+impl Occupied {
+    /// Number of distinct occupied cells.
+    pub fn len(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// Whether no cell is occupied.
+    pub fn is_empty(&self) -> bool {
+        self.cells.is_empty()
+    }
+
+    /// Rebuild from unsorted `(cell, count)` pairs, merging equal cells.
+    fn from_pairs(pairs: &mut [(u32, u32)]) -> Self {
+        pairs.sort_unstable_by_key(|p| p.0);
+        let mut out = Occupied {
+            cells: Vec::with_capacity(pairs.len()),
+            counts: Vec::with_capacity(pairs.len()),
+        };
+        for &(c, n) in pairs.iter() {
+            if out.cells.last() == Some(&c) {
+                *out.counts.last_mut().expect("non-empty") += n;
+            } else {
+                out.cells.push(c);
+                out.counts.push(n);
+            }
+        }
+        out
+    }
+}
+
+impl<const D: usize> CellWorld<D> {
+    /// The automaton of `field`'s map under the actuator `directions` (unit vectors;
+    /// each becomes its nearest lattice step, see [`lattice_step`]).
+    pub fn new(field: &Field<D>, directions: &[[f64; D]]) -> Self {
+        let grid = field.grid();
+        let layout = grid.layout().clone();
+        let mut cell_of = vec![NONE; layout.len];
+        let mut coords = Vec::new();
+        for i in layout.interior() {
+            let c = layout.coords(i);
+            if field.is_reachable(c) {
+                cell_of[i] = coords.len() as u32;
+                coords.push(c);
+            }
+        }
+        let steps: Vec<[isize; D]> = directions
+            .iter()
+            .map(|&u| lattice_step(u).map(|x| x as isize))
+            .collect();
+        let moves = steps.len();
+        let mut next = vec![NONE; coords.len() * moves];
+        for (c, &at) in coords.iter().enumerate() {
+            for (m, s) in steps.iter().enumerate() {
+                let mut n = at;
+                for k in 0..D {
+                    n[k] += s[k];
+                }
+                let to = if layout.contains(n) {
+                    cell_of[layout.index_signed(n)]
+                } else {
+                    NONE
+                };
+                next[c * moves + m] = if to == NONE { c as u32 } else { to };
+            }
+        }
+        let in_target: Vec<bool> = coords
+            .iter()
+            .map(|c| field.has_arrived(c.map(|x| x as f64)))
+            .collect();
+        let mut world = Self {
+            layout,
+            cell_of,
+            coords,
+            directions: directions.to_vec(),
+            next,
+            to_target: Vec::new(),
+            in_target,
+            key: (field.target().position, field.target().radius),
+        };
+        let sources: Vec<u32> = (0..world.cells() as u32)
+            .filter(|&c| world.in_target[c as usize])
+            .collect();
+        world.to_target = world.steps_to(&sources);
+        world
+    }
+
+    /// Whether this world was built for `field`'s target.
+    pub fn serves(&self, field: &Field<D>) -> bool {
+        self.key == (field.target().position, field.target().radius)
+            && self.layout.shape == field.grid().layout().shape
+    }
+
+    /// Number of cells.
+    pub fn cells(&self) -> usize {
+        self.coords.len()
+    }
+
+    /// Number of moves (letters).
+    pub fn moves(&self) -> usize {
+        self.directions.len()
+    }
+
+    /// The actuator direction of move `m`.
+    pub fn direction(&self, m: usize) -> [f64; D] {
+        self.directions[m]
+    }
+
+    /// The coordinates of cell `c`.
+    pub fn coords(&self, c: u32) -> [isize; D] {
+        self.coords[c as usize]
+    }
+
+    /// Where a robot on cell `c` ends under move `m`.
+    #[inline]
+    pub fn next(&self, c: u32, m: usize) -> u32 {
+        self.next[c as usize * self.directions.len() + m]
+    }
+
+    /// Steps from cell `c` into the target (0 inside it).
+    #[inline]
+    pub fn to_target(&self, c: u32) -> u32 {
+        self.to_target[c as usize]
+    }
+
+    /// Whether cell `c` is inside the target.
+    #[inline]
+    pub fn in_target(&self, c: u32) -> bool {
+        self.in_target[c as usize]
+    }
+
+    /// The cell of a position (its nearest node), if it is a cell of this world.
+    pub fn cell_at(&self, p: [f64; D]) -> Option<u32> {
+        let mut c = [0isize; D];
+        for k in 0..D {
+            if !p[k].is_finite() {
+                return None;
+            }
+            c[k] = p[k].round() as isize;
+        }
+        if !self.layout.contains(c) {
+            return None;
+        }
+        let i = self.cell_of[self.layout.index_signed(c)];
+        (i != NONE).then_some(i)
+    }
+
+    /// The occupied cells of `positions` (positions off the world are left out).
+    pub fn occupied(&self, positions: impl IntoIterator<Item = [f64; D]>) -> Occupied {
+        let mut pairs: Vec<(u32, u32)> = positions
+            .into_iter()
+            .filter_map(|p| self.cell_at(p))
+            .map(|c| (c, 1))
+            .collect();
+        Occupied::from_pairs(&mut pairs)
+    }
+
+    /// The occupied cells after move `m`.
+    pub fn step(&self, occ: &Occupied, m: usize) -> Occupied {
+        let mut pairs: Vec<(u32, u32)> = occ
+            .cells
+            .iter()
+            .zip(&occ.counts)
+            .map(|(&c, &n)| (self.next(c, m), n))
+            .collect();
+        Occupied::from_pairs(&mut pairs)
+    }
+
+    /// Whether every occupied cell is inside the target.
+    pub fn all_in(&self, occ: &Occupied) -> bool {
+        occ.cells.iter().all(|&c| self.in_target(c))
+    }
+
+    /// The largest step count to the target over the occupied cells: the lower bound
+    /// on the steps still needed to have every robot inside the target.
+    pub fn lower_bound(&self, occ: &Occupied) -> u32 {
+        occ.cells
+            .iter()
+            .map(|&c| self.to_target(c))
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// Steps from every cell to the nearest of `sources` (breadth-first over the
+    /// moves, backwards); [`NONE`] where none can be reached.
+    pub fn steps_to(&self, sources: &[u32]) -> Vec<u32> {
+        let moves = self.directions.len();
+        // Predecessors of a cell d under move m are the cells c with next(c, m) = d:
+        // for a lattice step s that is d − s, when it is a cell that is not blocked.
+        let back: Vec<[isize; D]> = self
+            .directions
+            .iter()
+            .map(|&u| lattice_step(u).map(|x| -(x as isize)))
+            .collect();
+        let mut dist = vec![NONE; self.cells()];
+        let mut queue = VecDeque::with_capacity(self.cells());
+        for &s in sources {
+            if dist[s as usize] == NONE {
+                dist[s as usize] = 0;
+                queue.push_back(s);
+            }
+        }
+        while let Some(d) = queue.pop_front() {
+            let at = self.coords[d as usize];
+            let next = dist[d as usize] + 1;
+            for (m, b) in back.iter().enumerate() {
+                let mut n = at;
+                for k in 0..D {
+                    n[k] += b[k];
+                }
+                if !self.layout.contains(n) {
+                    continue;
+                }
+                let c = self.cell_of[self.layout.index_signed(n)];
+                if c != NONE && dist[c as usize] == NONE && self.next[c as usize * moves + m] == d {
+                    dist[c as usize] = next;
+                    queue.push_back(c);
+                }
+            }
+        }
+        dist
+    }
+
+    /// A move that takes a robot on `c` one step closer under the step counts `dist`
+    /// (the first such move), or `None` when `c` is at a source or cut off.
+    pub fn downhill(&self, c: u32, dist: &[u32]) -> Option<usize> {
+        let here = dist[c as usize];
+        if here == 0 || here == NONE {
+            return None;
+        }
+        (0..self.moves()).find(|&m| dist[self.next(c, m) as usize] == here - 1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{FieldParams, FieldSolver, Grid2, Pde, Target};
+
+    fn world(rows: &[&str], target: [f64; 2], radius: f64) -> CellWorld<2> {
+        let free: Vec<bool> = rows
+            .iter()
+            .flat_map(|r| r.chars().map(|c| c != '#'))
+            .collect();
+        let g = Grid2::new([rows[0].len(), rows.len()], &free).unwrap();
+        let params = FieldParams {
+            pde: Pde::Harmonic,
+            ..FieldParams::default()
+        };
+        let field = FieldSolver::new(g, params)
+            .unwrap()
+            .solve(&Target {
+                position: target,
+                radius,
+            })
+            .unwrap();
+        CellWorld::new(&field, &crate::steer::evenly_spaced(8))
+    }
+
+    #[test]
+    fn step_counts_are_king_move_distances() {
+        let w = world(&["......", "......", "......"], [0.0, 0.0], 0.0);
+        let c = w.cell_at([5.0, 2.0]).unwrap();
+        assert_eq!(w.to_target(c), 5);
+        assert_eq!(w.to_target(w.cell_at([2.0, 2.0]).unwrap()), 2);
+        // A wall makes the way longer: (3,0) → (3,1) → (2,2) → (1,1) → (0,0).
+        let w = world(&["..#...", "..#...", "......"], [0.0, 0.0], 0.0);
+        assert_eq!(w.to_target(w.cell_at([3.0, 0.0]).unwrap()), 4);
+    }
+
+    #[test]
+    fn robots_on_one_cell_merge_and_stay_merged() {
+        let w = world(&["....", "....", "...."], [0.0, 0.0], 0.0);
+        let occ = w.occupied([[0.0, 0.0], [1.0, 0.0], [3.0, 2.0]]);
+        assert_eq!(occ.len(), 3);
+        // Left: (1,0) joins (0,0), which is blocked by the map edge.
+        let left = (0..w.moves()).find(|&m| w.direction(m)[0] < -0.9).unwrap();
+        let after = w.step(&occ, left);
+        assert_eq!(after.len(), 2);
+        assert_eq!(after.counts.iter().sum::<u32>(), 3);
+        let mut s = after.clone();
+        for m in 0..w.moves() {
+            s = w.step(&s, m);
+            assert!(s.len() <= 2);
+        }
+        assert_eq!(w.lower_bound(&occ), 3);
+        assert!(!w.all_in(&occ));
+        assert!(w.all_in(&w.occupied([[0.0, 0.0]])));
+    }
+
+    #[test]
+    fn downhill_moves_shorten_the_way_by_one() {
+        let w = world(&["..#...", "..#...", "......"], [0.0, 0.0], 0.0);
+        let mut c = w.cell_at([5.0, 0.0]).unwrap();
+        let mut steps = 0;
+        while let Some(m) = w.downhill(c, &w.to_target) {
+            let n = w.next(c, m);
+            assert_eq!(w.to_target(n) + 1, w.to_target(c));
+            c = n;
+            steps += 1;
+        }
+        assert_eq!(steps, 5);
+        assert!(w.in_target(c));
+        assert_eq!(w.to_target(w.cell_at([5.0, 0.0]).unwrap()), 5);
+    }
+}
