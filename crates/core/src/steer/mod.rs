@@ -26,6 +26,7 @@ mod average;
 mod critical;
 mod escort;
 mod farthest;
+mod gather;
 mod lookahead;
 mod mean_shift;
 
@@ -35,6 +36,7 @@ pub use average::Average;
 pub use critical::{Critical, CriticalParams};
 pub use escort::{EscortParams, Escorted};
 pub use farthest::Farthest;
+pub use gather::{Dsp, Gather, GatherParams, MinSum, Mte};
 pub use lookahead::{Lookahead, LookaheadParams};
 pub use mean_shift::{MeanShift, MeanShiftParams};
 
@@ -131,6 +133,14 @@ pub enum PolicySpec {
     Shepherd(#[serde(default)] EscortParams),
     /// Critical-path steering (default).
     Critical(#[serde(default)] CriticalParams),
+    /// Gathering by the pilot method over occupied cells.
+    Gather(#[serde(default)] GatherParams),
+    /// Move to extremum (reference gathering algorithm).
+    Mte,
+    /// Dynamic shortest path (reference gathering algorithm).
+    Dsp,
+    /// Greedy min-sum with MTE merges (reference gathering algorithm).
+    MinSum,
 }
 
 impl Default for PolicySpec {
@@ -141,13 +151,17 @@ impl Default for PolicySpec {
 
 impl PolicySpec {
     /// Names accepted by [`PolicySpec::from_name`].
-    pub const NAMES: [&'static str; 6] = [
+    pub const NAMES: [&'static str; 10] = [
         "critical",
+        "gather",
         "shepherd",
         "mean-shift",
         "lookahead",
         "average",
         "farthest",
+        "mte",
+        "dsp",
+        "min-sum",
     ];
 
     /// The policy with default parameters for `name`.
@@ -162,6 +176,10 @@ impl PolicySpec {
             "lookahead" => Self::Lookahead(LookaheadParams::default()),
             "shepherd" => Self::Shepherd(EscortParams::default()),
             "critical" => Self::Critical(CriticalParams::default()),
+            "gather" => Self::Gather(GatherParams::default()),
+            "mte" => Self::Mte,
+            "dsp" => Self::Dsp,
+            "min-sum" => Self::MinSum,
             _ => {
                 return Err(CoreError::UnknownPolicy {
                     name: name.to_string(),
@@ -179,6 +197,10 @@ impl PolicySpec {
             Self::Lookahead(_) => "lookahead",
             Self::Shepherd(_) => "shepherd",
             Self::Critical(_) => "critical",
+            Self::Gather(_) => "gather",
+            Self::Mte => "mte",
+            Self::Dsp => "dsp",
+            Self::MinSum => "min-sum",
         }
     }
 
@@ -197,6 +219,10 @@ impl PolicySpec {
                 *p,
             )),
             Self::Critical(p) => Box::new(Critical::new(p.clone())?),
+            Self::Gather(p) => Box::new(Gather::new(p.clone())?),
+            Self::Mte => Mte::new(),
+            Self::Dsp => Dsp::new(),
+            Self::MinSum => MinSum::new(),
         })
     }
 }

@@ -1,0 +1,258 @@
+//! `gather`: the pilot method over runs of moves, with a complete rollout.
+//!
+//! The policy keeps the best complete move sequence it knows from the current state
+//! (every robot in the target at its end). At each step it tries candidate
+//! *prefixes* — runs of one move (which press the swarm against walls, where robots
+//! merge) and runs of two moves — and scores each by the **true length** of prefix
+//! plus a cheap complete rollout from where the prefix leaves the swarm. The kept
+//! sequence is replaced only when a candidate is strictly shorter, so the length
+//! still to go falls by at least one every step: it cannot cycle, and it is never
+//! worse than its rollouts.
+//!
+//! The rollouts are escort-the-farthest (move the occupied cell farthest from the
+//! target along its shortest path until it is in the target, then the next farthest)
+//! and, to make the first sequence complete on any connected map, DSP. Merged robots
+//! are one cell, identical states are scored once, and rollouts are cut at the
+//! length to beat.
+
+use std::collections::{HashSet, VecDeque};
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::CoreError;
+use crate::motion::cells::{CellWorld, Occupied};
+use crate::steer::{Policy, StepContext};
+
+use super::dsp::DspDecider;
+use super::{Decider, WorldCache, holds, occupied_of, roll_out, walk_home};
+
+/// Parameters of [`Gather`]; `Default` is the tuned policy (the same on every map).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GatherParams {
+    /// Lengths of the runs of one move tried as prefixes.
+    pub run_lengths: Vec<usize>,
+    /// Lengths of each segment of the runs of two moves tried as prefixes.
+    pub pair_lengths: Vec<usize>,
+}
+
+impl Default for GatherParams {
+    fn default() -> Self {
+        Self {
+            run_lengths: vec![1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64],
+            pair_lengths: vec![2, 4, 8, 16, 32],
+        }
+    }
+}
+
+/// Escort the farthest: the rollout policy. The leader is the occupied cell farthest
+/// from the target (the first on ties); it is walked home along its shortest path
+/// (the first downhill move in angle order), then the next farthest is taken.
+#[derive(Debug, Clone, Default)]
+struct Escort {
+    leader: Option<u32>,
+}
+
+impl<const D: usize> Decider<D> for Escort {
+    fn reset(&mut self) {
+        self.leader = None;
+    }
+
+    fn decide(&mut self, world: &CellWorld<D>, occ: &Occupied) -> Option<usize> {
+        if world.all_in(occ) {
+            return None;
+        }
+        let valid = |&l: &u32| holds(occ, l) && !world.in_target(l);
+        let l = match self.leader.filter(valid) {
+            Some(l) => l,
+            None => *occ
+                .cells
+                .iter()
+                .max_by_key(|&&c| (world.to_target(c), std::cmp::Reverse(c)))?,
+        };
+        let m = walk_home(world, l)?;
+        self.leader = Some(world.next(l, m));
+        Some(m)
+    }
+}
+
+/// The pilot-method gathering policy; see the module documentation.
+pub struct Gather<const D: usize> {
+    params: GatherParams,
+    cache: WorldCache<D>,
+    /// The best complete sequence known from the predicted state.
+    kept: VecDeque<u8>,
+    predicted: Option<Occupied>,
+}
+
+impl<const D: usize> Gather<D> {
+    /// The policy.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidParameter`] for an empty or zero run length.
+    pub fn new(params: GatherParams) -> Result<Self, CoreError> {
+        for (name, v) in [
+            ("run_lengths", &params.run_lengths),
+            ("pair_lengths", &params.pair_lengths),
+        ] {
+            if v.contains(&0) || (name == "run_lengths" && v.is_empty()) {
+                return Err(CoreError::InvalidParameter {
+                    name,
+                    value: 0.0,
+                    reason: "run lengths must be positive step counts (run_lengths non-empty)",
+                });
+            }
+        }
+        Ok(Self {
+            params,
+            cache: WorldCache::default(),
+            kept: VecDeque::new(),
+            predicted: None,
+        })
+    }
+}
+
+/// A candidate prefix: its moves and the state it leads to.
+struct Prefix {
+    moves: Vec<u8>,
+    state: Occupied,
+}
+
+/// The candidate prefixes from `occ`, each state once (the shortest prefix to it).
+fn prefixes<const D: usize>(
+    world: &CellWorld<D>,
+    occ: &Occupied,
+    params: &GatherParams,
+) -> Vec<Prefix> {
+    let mut seen: HashSet<Occupied> = HashSet::from([occ.clone()]);
+    let mut out = Vec::new();
+    let longest = params.run_lengths.iter().copied().max().unwrap_or(0);
+    let pair_longest = params.pair_lengths.iter().copied().max().unwrap_or(0);
+    // Runs of one move; the states after `pair_lengths` steps seed the second segment.
+    let mut seeds: Vec<(u8, usize, Occupied)> = Vec::new();
+    for m in 0..world.moves() {
+        let mut s = occ.clone();
+        for len in 1..=longest.max(pair_longest) {
+            let n = world.step(&s, m);
+            if n == s {
+                break;
+            }
+            s = n;
+            if params.run_lengths.contains(&len) && seen.insert(s.clone()) {
+                out.push(Prefix {
+                    moves: vec![m as u8; len],
+                    state: s.clone(),
+                });
+            }
+            if params.pair_lengths.contains(&len) {
+                seeds.push((m as u8, len, s.clone()));
+            }
+        }
+    }
+    for (m1, len1, s1) in seeds {
+        for m2 in 0..world.moves() {
+            if m2 == m1 as usize {
+                continue;
+            }
+            let mut s = s1.clone();
+            for len2 in 1..=pair_longest {
+                let n = world.step(&s, m2);
+                if n == s {
+                    break;
+                }
+                s = n;
+                if params.pair_lengths.contains(&len2) && seen.insert(s.clone()) {
+                    let mut moves = vec![m1; len1];
+                    moves.extend(std::iter::repeat_n(m2 as u8, len2));
+                    out.push(Prefix {
+                        moves,
+                        state: s.clone(),
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+impl<const D: usize> Gather<D> {
+    /// A complete sequence from `occ`: the shorter of the escort and DSP rollouts.
+    fn initial(world: &CellWorld<D>, occ: &Occupied) -> VecDeque<u8> {
+        let cap = 64 * world.cells().max(64);
+        let escort = roll_out(&mut Escort::default(), world, occ, cap);
+        let cap = escort.as_ref().map_or(cap, |e| e.len());
+        let dsp = roll_out(&mut DspDecider::default(), world, occ, cap);
+        match (escort, dsp) {
+            (Some(e), Some(d)) if d.len() < e.len() => d.into(),
+            (Some(e), _) => e.into(),
+            (None, Some(d)) => d.into(),
+            (None, None) => VecDeque::new(),
+        }
+    }
+
+    /// Replace the kept sequence by a shorter one through a candidate prefix, if any.
+    fn improve(&mut self, world: &CellWorld<D>, occ: &Occupied) {
+        let best = self.kept.len();
+        let cands = prefixes(world, occ, &self.params);
+        let totals: Vec<Option<Vec<u8>>> = cands
+            .par_iter()
+            .map(|c| {
+                let used = c.moves.len();
+                if used >= best {
+                    return None;
+                }
+                let rest = roll_out(&mut Escort::default(), world, &c.state, best - used - 1)?;
+                let mut all = c.moves.clone();
+                all.extend(rest);
+                Some(all)
+            })
+            .collect();
+        let shortest = totals
+            .into_iter()
+            .flatten()
+            .min_by_key(|s| s.len())
+            .filter(|s| s.len() < best);
+        if let Some(s) = shortest {
+            self.kept = s.into();
+        }
+    }
+}
+
+impl<const D: usize> Policy<D> for Gather<D> {
+    fn name(&self) -> &'static str {
+        "gather"
+    }
+
+    fn direction(&mut self, ctx: &StepContext<'_, D>) -> [f64; D] {
+        let mut cache = std::mem::take(&mut self.cache);
+        let (world, fresh) = cache.get(ctx);
+        let occ = occupied_of(world, ctx);
+        let u = if world.all_in(&occ) || occ.is_empty() {
+            self.predicted = Some(occ);
+            [0.0; D]
+        } else {
+            if fresh || self.kept.is_empty() || self.predicted.as_ref() != Some(&occ) {
+                self.kept = Self::initial(world, &occ);
+            }
+            self.improve(world, &occ);
+            if std::env::var("DBG").is_ok() {
+                eprintln!("dbg k {} lb {} kept {}", occ.len(), world.lower_bound(&occ), self.kept.len());
+            }
+            match self.kept.pop_front() {
+                Some(m) => {
+                    self.predicted = Some(world.step(&occ, m as usize));
+                    world.direction(m as usize)
+                }
+                None => {
+                    // No complete sequence within reach: escort the farthest.
+                    let m = Escort::default().decide(world, &occ);
+                    self.predicted = m.map(|m| world.step(&occ, m));
+                    m.map_or([0.0; D], |m| world.direction(m))
+                }
+            }
+        };
+        self.cache = cache;
+        u
+    }
+}
