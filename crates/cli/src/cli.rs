@@ -161,6 +161,26 @@ pub enum ArrivalArg {
     Continue,
 }
 
+/// Motion model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MotionArg {
+    /// Continuous positions sliding along walls.
+    Slide,
+    /// The grid world: integer cells, one of 8 king moves per step (4 with
+    /// --directions 4); a robot whose destination is a wall stays where it is.
+    Grid,
+}
+
+impl MotionArg {
+    /// The core's motion model.
+    pub fn motion(self) -> swarmsteer_core::motion::Motion {
+        match self {
+            Self::Slide => swarmsteer_core::motion::Motion::Slide,
+            Self::Grid => swarmsteer_core::motion::Motion::Grid,
+        }
+    }
+}
+
 /// Settings of a run that the command line may override.
 #[derive(Debug, Clone, Args)]
 pub struct SimOverrides {
@@ -176,6 +196,9 @@ pub struct SimOverrides {
     /// The actuator can only produce N evenly spaced directions (angles k·2π/N).
     #[arg(long, value_name = "N")]
     pub directions: Option<usize>,
+    /// Motion model [default: the scenario's, else slide].
+    #[arg(long, value_enum)]
+    pub motion: Option<MotionArg>,
     /// Step limit [default: the scenario's].
     #[arg(long, value_name = "N")]
     pub max_steps: Option<usize>,
@@ -285,9 +308,10 @@ pub struct ControlArgs {
     /// The field.
     #[command(flatten)]
     pub field: FieldOptions,
-    /// Policy: critical, mean-shift, lookahead, shepherd, average or farthest.
-    #[arg(long, default_value = "mean-shift", value_name = "NAME")]
-    pub policy: String,
+    /// Policy: critical, gather, mean-shift, lookahead, shepherd, average, farthest,
+    /// mte, dsp or min-sum [default: gather under grid motion, else critical].
+    #[arg(long, value_name = "NAME")]
+    pub policy: Option<String>,
     /// Distance the robots move per step, pixels (used by the look-ahead).
     #[arg(long, default_value_t = 1.0, value_name = "PX")]
     pub speed: f64,
@@ -297,6 +321,9 @@ pub struct ControlArgs {
     /// The actuator can only produce N evenly spaced directions.
     #[arg(long, value_name = "N")]
     pub directions: Option<usize>,
+    /// Motion model of the robots (what the planners predict).
+    #[arg(long, value_enum, default_value_t = MotionArg::Slide)]
+    pub motion: MotionArg,
     /// Seed of the policies' randomness.
     #[arg(long, default_value_t = 0, value_name = "S")]
     pub seed: u64,

@@ -42,6 +42,9 @@ pub struct Prepared {
     pub sim: SimParams,
     /// The scenario's policy (default: critical).
     pub policy: PolicySpec,
+    /// Whether the scenario names its policy (otherwise the motion model's default
+    /// applies).
+    pub policy_given: bool,
     /// Output options.
     pub output: OutputOptions,
     /// Pixel size, µm.
@@ -127,6 +130,7 @@ pub fn prepare(path: &Path) -> Result<Prepared> {
     field_params
         .validate()
         .map_err(|e| anyhow!("scenario '{}': section [field]: {e}", file.display()))?;
+    let policy_given = sc.policy.is_some();
     let policy: PolicySpec = match sc.policy {
         None => PolicySpec::default(),
         Some(v) => serde_json::from_value(v).map_err(|e| {
@@ -181,6 +185,14 @@ pub fn prepare(path: &Path) -> Result<Prepared> {
             file.display()
         ),
     };
+    let motion = match sc.motion.as_deref() {
+        None | Some("slide") => swarmsteer_core::motion::Motion::Slide,
+        Some("grid") => swarmsteer_core::motion::Motion::Grid,
+        Some(other) => bail!(
+            "scenario '{}': key 'motion': unknown model '{other}'",
+            file.display()
+        ),
+    };
     let robots = RobotSource {
         preset: sc.preset.clone(),
         section: sc.robots.clone(),
@@ -213,6 +225,7 @@ pub fn prepare(path: &Path) -> Result<Prepared> {
         max_steps: sc.max_steps,
         arrival,
         directions: sc.directions,
+        motion,
         ..SimParams::default()
     };
     sim.validate()
@@ -224,6 +237,7 @@ pub fn prepare(path: &Path) -> Result<Prepared> {
         start,
         sim,
         policy,
+        policy_given,
         output,
         pixel_size_um: sc.pixel_size_um,
         dt: sc.dt,
@@ -258,6 +272,7 @@ pub fn builtin(
             ..SimParams::default()
         },
         policy: PolicySpec::default(),
+        policy_given: false,
         output: OutputOptions::default(),
         pixel_size_um: None,
         dt: 1.0,

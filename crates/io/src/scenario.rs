@@ -24,6 +24,9 @@
 //! | `noise` | number ≥ 0 | `0` (or the preset's) | σ of the Gaussian position noise (Brownian motion) per step, pixels |
 //! | `dt` | number > 0 | `1` | seconds per step (time stamps only) |
 //! | `seed` | integer ≥ 0 | `0` | seed of the noise and of any other randomness of the run |
+//! | `arrival` | `"absorb"` or `"continue"` | none (the caller's default, absorb) | whether an arrived robot stops and leaves the swarm, or keeps moving (then success is every robot inside the target at once) |
+//! | `directions` | integer ≥ 2 | none (any direction; 8 under grid motion) | the actuator can only produce this many evenly spaced directions |
+//! | `motion` | `"slide"` or `"grid"` | none (the caller's default, slide) | continuous positions sliding along walls, or the grid world: integer cells, one king move per step, a blocked robot stays put |
 //!
 //! `spawn` has exactly one of two forms:
 //!
@@ -53,8 +56,6 @@
 //! | `threshold` | integer 0–255 | `128` | map image threshold: a pixel is free when its luma is greater (see [`LoadOptions`](crate::LoadOptions)) |
 //! | `invert` | boolean | `false` | swap free and obstacle when loading the map |
 //! | `pixel_size_um` | number > 0 | none | physical size of one pixel, µm (for labels) |
-//! | `arrival` | `"absorb"` or `"continue"` | none (the caller's default, absorb) | whether an arrived robot stops and leaves the swarm, or keeps moving |
-//! | `directions` | integer ≥ 2 | none (any direction) | the actuator can only produce this many evenly spaced directions |
 //! | `[field]` | table | none | governing-field settings (`pde`, `boundary`, `solver`, `tolerance`, ...) |
 //! | `[policy]` | table | none | steering policy: `name = "..."` plus that policy's parameters |
 //! | `[output]` | table | none | what to write (`gif = true`, `frames = 200`, ...) |
@@ -203,10 +204,12 @@ pub struct Scenario {
     pub dt: f64,
     /// Seed of the run's randomness (default 0).
     pub seed: u64,
-    /// `"absorb"` or `"continue"` when given (TOML only).
+    /// `"absorb"` or `"continue"` when given.
     pub arrival: Option<String>,
-    /// Number of evenly spaced actuator directions (≥ 2) when given (TOML only).
+    /// Number of evenly spaced actuator directions (≥ 2) when given.
     pub directions: Option<usize>,
+    /// `"slide"` or `"grid"` when given.
+    pub motion: Option<String>,
     /// The `[field]` table as a JSON object, unvalidated (TOML only).
     pub field: Option<Value>,
     /// The `[policy]` table as a JSON object, unvalidated (TOML only).
@@ -254,7 +257,7 @@ impl ScenarioFormat {
 }
 
 /// Keys of the interchange format (accepted in both formats).
-const COMMON_KEYS: [&str; 10] = [
+const COMMON_KEYS: [&str; 13] = [
     "name",
     "map",
     "target",
@@ -265,15 +268,16 @@ const COMMON_KEYS: [&str; 10] = [
     "noise",
     "dt",
     "seed",
+    "arrival",
+    "directions",
+    "motion",
 ];
 
 /// Keys only a TOML scenario accepts.
-const TOML_KEYS: [&str; 11] = [
+const TOML_KEYS: [&str; 9] = [
     "threshold",
     "invert",
     "pixel_size_um",
-    "arrival",
-    "directions",
     "field",
     "policy",
     "output",
@@ -414,6 +418,19 @@ fn build(
             }
         })
         .transpose()?;
+    let motion = take("motion")
+        .map(|v| {
+            let a = cx.non_empty_string("motion", &v)?;
+            if a == "slide" || a == "grid" {
+                Ok(a)
+            } else {
+                Err(cx.err(
+                    "motion",
+                    format!("expected \"slide\" or \"grid\", found {a:?}"),
+                ))
+            }
+        })
+        .transpose()?;
     let directions = take("directions")
         .map(|v| cx.count_at_least("directions", &v, 2))
         .transpose()?;
@@ -445,6 +462,7 @@ fn build(
         seed,
         arrival,
         directions,
+        motion,
         field,
         policy,
         output,

@@ -10,7 +10,7 @@ use std::io::{BufRead, Write};
 use anyhow::Result;
 use serde::Deserialize;
 use swarmsteer_core::sim::{Arrival, SimParams};
-use swarmsteer_core::steer::{Agent, PolicySpec, evenly_spaced, snap};
+use swarmsteer_core::steer::{Agent, PolicySpec, snap};
 use swarmsteer_core::{Field, FieldSolver, Target};
 
 use crate::cli::{ArrivalArg, ControlArgs};
@@ -50,7 +50,12 @@ impl Controller {
         let field = solver
             .solve(&target)
             .map_err(|e| anyhow::anyhow!("map '{}': {e}", args.map.display()))?;
-        let policy = PolicySpec::from_name(&args.policy)?.build::<2>()?;
+        let motion = args.motion.motion();
+        let spec = match args.policy.as_deref() {
+            Some(name) => PolicySpec::from_name(name)?,
+            None => PolicySpec::default_for(motion),
+        };
+        let policy = spec.build::<2>()?;
         let sim = SimParams {
             speed: args.speed,
             arrival: match args.arrival {
@@ -59,10 +64,11 @@ impl Controller {
             },
             directions: args.directions,
             seed: args.seed,
+            motion,
             ..SimParams::default()
         };
         sim.validate()?;
-        let allowed = sim.directions.map(evenly_spaced).unwrap_or_default();
+        let allowed = sim.allowed();
         Ok(Self {
             solver,
             field,

@@ -45,12 +45,25 @@ pub struct RunReport {
     pub steps_to_90: Option<usize>,
     /// Steps until all had arrived.
     pub steps_to_100: Option<usize>,
+    /// The first step at which every robot was inside the target at once (null:
+    /// never); under `absorb` the same as `steps_to_100`.
+    pub steps_to_all_in_target: Option<usize>,
+    /// Robots inside the target at the end.
+    pub in_target_final: usize,
+    /// Steps any policy needs at least (the farthest robot's way, see the README).
+    pub lower_bound: usize,
+    /// `steps_to_all_in_target / lower_bound` (null: never all in).
+    pub ratio_to_lower_bound: Option<f64>,
     /// Simulated time, `steps · dt` seconds.
     pub duration_s: f64,
     /// Wall-clock seconds of the simulation.
     pub wall_time_s: f64,
-    /// Wall-clock milliseconds per step.
+    /// Wall-clock milliseconds per step (every re-plan included).
     pub per_step_ms: f64,
+    /// Wall-clock milliseconds of the slowest step.
+    pub worst_step_ms: f64,
+    /// Motion model.
+    pub motion: swarmsteer_core::motion::Motion,
     /// Noise σ, pixels per step.
     pub noise: f64,
     /// Seed.
@@ -99,6 +112,9 @@ pub fn apply_overrides(sim: &mut SimParams, o: &SimOverrides) -> Result<()> {
     }
     if let Some(d) = o.directions {
         sim.directions = Some(d);
+    }
+    if let Some(m) = o.motion {
+        sim.motion = m.motion();
     }
     if let Some(m) = o.max_steps {
         sim.max_steps = m;
@@ -245,6 +261,12 @@ pub fn simulate_run(
         steps_to_50: outcome.steps_to(0.5),
         steps_to_90: outcome.steps_to(0.9),
         steps_to_100: outcome.steps_to(1.0),
+        steps_to_all_in_target: outcome.steps_to(1.0),
+        in_target_final: outcome.in_target_final,
+        lower_bound: outcome.lower_bound,
+        ratio_to_lower_bound: outcome
+            .steps_to(1.0)
+            .map(|s| s as f64 / outcome.lower_bound.max(1) as f64),
         duration_s: steps as f64 * prep.dt,
         wall_time_s: outcome.wall_time_s,
         per_step_ms: if steps > 0 {
@@ -252,6 +274,8 @@ pub fn simulate_run(
         } else {
             0.0
         },
+        worst_step_ms: 1000.0 * outcome.worst_step_s,
+        motion: sim.motion,
         noise: sim.noise,
         seed: sim.seed,
         arrival: sim.arrival,
@@ -426,6 +450,9 @@ fn print_table(reports: &[RunReport]) {
 pub fn run(args: &RunArgs) -> Result<()> {
     let mut prep = prepare(&args.scenario)?;
     apply_model(&mut prep, &args.sim, &args.trials)?;
+    if !prep.policy_given {
+        prep.policy = PolicySpec::default_for(prep.sim.motion);
+    }
     let policies: Vec<PolicySpec> = match args.policy.as_deref() {
         None => vec![prep.policy.clone()],
         Some("all") => PolicySpec::NAMES

@@ -317,6 +317,12 @@ pub struct RunOutcome<const D: usize> {
     pub stuck: usize,
     /// Wall-clock seconds of the whole run.
     pub wall_time_s: f64,
+    /// Wall-clock seconds of the slowest step (the policy's decision included).
+    pub worst_step_s: f64,
+    /// Steps any policy needs at least, from the start ([`lower_bound`]).
+    pub lower_bound: usize,
+    /// Robots inside the target at the end (arrived ones included).
+    pub in_target_final: usize,
 }
 
 impl<const D: usize> RunOutcome<D> {
@@ -505,6 +511,8 @@ pub fn simulate<const D: usize>(
     }
     let agents_total = swarm.agents();
     swarm.assign_speeds(&params.robots, params.seed);
+    let bound = lower_bound(field, swarm, params);
+    let mut worst_step_s = 0.0f64;
     let mut steps = Vec::new();
     let mut previous: Option<[f64; D]> = None;
     let limit = match &driver {
@@ -515,6 +523,7 @@ pub fn simulate<const D: usize>(
         if params.arrival == Arrival::Absorb && !swarm.states.contains(&RobotState::Active) {
             break;
         }
+        let t_step = Instant::now();
         let u = match &mut driver {
             Driver::Plan(plan) => plan[step],
             Driver::Policy(policy) => {
@@ -524,6 +533,7 @@ pub fn simulate<const D: usize>(
             }
         };
         let reached = advance(field, swarm, u, step, params);
+        worst_step_s = worst_step_s.max(t_step.elapsed().as_secs_f64());
         steps.push(StepRecord {
             direction: u,
             reached,
@@ -544,5 +554,45 @@ pub fn simulate<const D: usize>(
         reached,
         stuck: swarm.stuck(),
         wall_time_s: t0.elapsed().as_secs_f64(),
+        worst_step_s,
+        lower_bound: bound,
+        in_target_final: swarm
+            .positions
+            .iter()
+            .zip(&swarm.states)
+            .filter(|(p, s)| **s != RobotState::Unreachable && field.has_arrived(**p))
+            .count(),
     })
+}
+
+/// The steps any policy needs at least to have every robot of `swarm` inside the
+/// target: a step shortens a robot's way by at most its own move. Under grid motion
+/// that is the largest exact step count over the occupied cells (along the
+/// actuator's moves); under slide motion the largest remaining intrinsic distance
+/// divided by the fastest robot's step, rounded up.
+pub fn lower_bound<const D: usize>(
+    field: &Field<D>,
+    swarm: &Swarm<D>,
+    params: &SimParams,
+) -> usize {
+    let taking_part = swarm
+        .positions
+        .iter()
+        .zip(&swarm.states)
+        .filter(|(_, s)| matches!(**s, RobotState::Active | RobotState::Stuck))
+        .map(|(p, _)| *p);
+    match params.motion {
+        Motion::Grid => {
+            let world = crate::motion::cells::CellWorld::new(field, &params.allowed::<D>());
+            world.lower_bound(&world.occupied(taking_part)) as usize
+        }
+        Motion::Slide => {
+            let far = taking_part
+                .filter(|p| !field.has_arrived(*p))
+                .filter_map(|p| field.distance_at_point(p))
+                .fold(0.0f64, f64::max);
+            let fastest = swarm.speed.iter().copied().fold(0.0f64, f64::max).max(1.0);
+            (far / (params.speed * fastest)).ceil() as usize
+        }
+    }
 }

@@ -150,6 +150,15 @@ impl Default for PolicySpec {
 }
 
 impl PolicySpec {
+    /// The default policy for a motion model: `critical` for slide motion, `gather`
+    /// for the grid world.
+    pub fn default_for(motion: Motion) -> Self {
+        match motion {
+            Motion::Slide => Self::Critical(CriticalParams::default()),
+            Motion::Grid => Self::Gather(GatherParams::default()),
+        }
+    }
+
     /// Names accepted by [`PolicySpec::from_name`].
     pub const NAMES: [&'static str; 10] = [
         "critical",

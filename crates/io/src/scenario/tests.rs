@@ -139,6 +139,7 @@ fn toml_equals_json_except_toml_only_fields() {
         pixel_size_um: None,
         arrival: None,
         directions: None,
+        motion: None,
         field: None,
         policy: None,
         output: None,

@@ -59,7 +59,10 @@ impl<const D: usize> Extremes<D> {
         }
         Self {
             key: Self::key(world),
-            cells: found.into_iter().map(|q| (q, world.steps_to(&[q]))).collect(),
+            cells: found
+                .into_iter()
+                .map(|q| (q, world.steps_to(&[q])))
+                .collect(),
         }
     }
 }

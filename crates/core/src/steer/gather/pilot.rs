@@ -237,7 +237,12 @@ impl<const D: usize> Policy<D> for Gather<D> {
             }
             self.improve(world, &occ);
             if std::env::var("DBG").is_ok() {
-                eprintln!("dbg k {} lb {} kept {}", occ.len(), world.lower_bound(&occ), self.kept.len());
+                eprintln!(
+                    "dbg k {} lb {} kept {}",
+                    occ.len(),
+                    world.lower_bound(&occ),
+                    self.kept.len()
+                );
             }
             match self.kept.pop_front() {
                 Some(m) => {
