@@ -32,7 +32,7 @@ pub use error::IoError;
 /// The image types of the rendering API (`RgbImage`), re-exported so callers need no
 /// direct dependency on `image`.
 pub use image::RgbImage;
-pub use map::{LoadOptions, MapImage, load_map, parse_csv_map};
+pub use map::{LoadOptions, MapImage, load_map, parse_csv_map, save_map_png};
 pub use npy::{read_npy_f64, write_npy_f64};
 pub use render::{
     ACTIVE_COLOUR, ARRIVED_COLOUR, AnimationOptions, BACKGROUND_COLOURS, COLORBAR_WIDTH, FieldView,

@@ -110,6 +110,34 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<MapImage, IoError> {
     })
 }
 
+/// Saves `map` as an 8-bit grey PNG: free cells white (255), obstacles black (0), so
+/// that [`load_map`] with the default options reads it back unchanged.
+///
+/// # Errors
+/// [`IoError::Encode`] naming `path` when the file cannot be written;
+/// [`IoError::EmptyMap`] when the map has no cells or its mask does not match its size.
+pub fn save_map_png(path: &Path, map: &MapImage) -> Result<(), IoError> {
+    let (w, h) = (map.width, map.height);
+    let empty = || IoError::EmptyMap {
+        name: path.display().to_string(),
+        width: w,
+        height: h,
+    };
+    if w == 0 || h == 0 || map.free.len() != w * h {
+        return Err(empty());
+    }
+    let (Ok(w32), Ok(h32)) = (u32::try_from(w), u32::try_from(h)) else {
+        return Err(empty());
+    };
+    let pixels = map.free.iter().map(|&f| if f { 255 } else { 0 }).collect();
+    let img = image::GrayImage::from_raw(w32, h32, pixels).ok_or_else(empty)?;
+    img.save_with_format(path, image::ImageFormat::Png)
+        .map_err(|source| IoError::Encode {
+            path: path.to_path_buf(),
+            source,
+        })
+}
+
 /// Parses a CSV map: rows of `0`/`1` separated by commas, semicolons or whitespace.
 ///
 /// `1` = free, `0` = obstacle (swapped with `opts.invert`). Blank lines and lines whose
@@ -342,6 +370,29 @@ mod tests {
         let missing_csv = dir.path().join("nope.CSV");
         let e = load_map(&missing_csv, &LoadOptions::default()).unwrap_err();
         assert!(e.to_string().contains("nope.CSV"), "{e}");
+    }
+
+    #[test]
+    fn saved_maps_read_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("m.png");
+        let map = MapImage {
+            width: 3,
+            height: 2,
+            free: vec![true, false, true, false, false, true],
+        };
+        save_map_png(&p, &map).unwrap();
+        assert_eq!(load_map(&p, &LoadOptions::default()).unwrap(), map);
+        let bad = MapImage {
+            free: vec![true],
+            ..map.clone()
+        };
+        assert!(matches!(
+            save_map_png(&p, &bad),
+            Err(IoError::EmptyMap { .. })
+        ));
+        let e = save_map_png(&dir.path().join("no/such/m.png"), &map).unwrap_err();
+        assert!(e.to_string().contains("m.png"), "{e}");
     }
 
     #[test]
