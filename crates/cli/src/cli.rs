@@ -40,6 +40,124 @@ pub enum Command {
     Demo(DemoArgs),
     /// Time field solves and simulation steps on generated maps and print tables.
     Bench(BenchArgs),
+    /// Generate a seeded vessel tree or maze map (PNG) and, optionally, a scenario.
+    #[command(long_about = MAPS_HELP)]
+    Maps(MapsArgs),
+}
+
+const MAPS_HELP: &str =
+    "Generate a seeded vessel tree or maze map (PNG) and, optionally, a scenario.
+
+The map is a black-and-white PNG (white = free space) whose free pixels are all
+4-connected to the target. The same size, seed and parameters always give the same
+map.
+
+  vessel   a vessel-like branching tree from a root at one edge (the target sits in
+           the root vessel): bending vessels 12 down to 3 px wide, dead ends, side
+           stubs and occasional loops
+  maze     a maze on a lattice of square cells, corridors --corridor px wide, the
+           target in the top-left cell; --loops removes walls (0 = a perfect maze)
+
+With --scenario FILE a scenario in the JSON interchange format is written too, with
+the map path relative to it and --count robots at the dead ends (--robots tips, the
+default for vessel) or uniform over the free pixels (--robots uniform, the default
+for maze).
+
+Examples:
+  swarmsteer maps vessel --seed 3 --size 200 --out vessel.png --scenario vessel.json
+  swarmsteer maps maze --seed 3 --size 400 --corridor 4 --loops 0.05 --out maze.png";
+
+/// `swarmsteer maps`.
+#[derive(Debug, Clone, Args)]
+pub struct MapsArgs {
+    /// Which kind of map.
+    #[command(subcommand)]
+    pub kind: MapKind,
+}
+
+/// The generated map kinds.
+#[derive(Debug, Clone, Subcommand)]
+pub enum MapKind {
+    /// A vessel-like branching tree.
+    Vessel(VesselArgs),
+    /// A maze with optional loops.
+    Maze(MazeArgs),
+}
+
+/// `swarmsteer maps vessel`.
+#[derive(Debug, Clone, Args)]
+pub struct VesselArgs {
+    /// Options shared by every map kind.
+    #[command(flatten)]
+    pub common: MapOutput,
+}
+
+/// `swarmsteer maps maze`.
+#[derive(Debug, Clone, Args)]
+pub struct MazeArgs {
+    /// Corridor width, pixels (1–10).
+    #[arg(long, default_value_t = 4, value_name = "PX")]
+    pub corridor: usize,
+    /// Probability that a wall of the perfect maze is removed (0–1).
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        value_name = "P",
+        allow_hyphen_values = true
+    )]
+    pub loops: f64,
+    /// Options shared by every map kind.
+    #[command(flatten)]
+    pub common: MapOutput,
+}
+
+/// Where robots start in a generated scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum RobotsArg {
+    /// Round-robin over the dead ends, with small offsets.
+    Tips,
+    /// Uniformly over all free pixels.
+    Uniform,
+}
+
+/// Size, seed and outputs of `maps`.
+#[derive(Debug, Clone, Args)]
+pub struct MapOutput {
+    /// Seed of the generator (and of the robots' positions).
+    #[arg(long, default_value_t = 0, value_name = "S")]
+    pub seed: u64,
+    /// Side of the square map, pixels (32–16384).
+    #[arg(long, default_value_t = 200, value_name = "PX")]
+    pub size: usize,
+    /// The PNG to write.
+    #[arg(long, value_name = "FILE.png")]
+    pub out: PathBuf,
+    /// Also write a scenario (JSON interchange format) for the map.
+    #[arg(long, value_name = "FILE.json")]
+    pub scenario: Option<PathBuf>,
+    /// Where the scenario's robots start [default: tips for vessel, uniform for maze].
+    #[arg(long, value_enum)]
+    pub robots: Option<RobotsArg>,
+    /// Number of robots in the scenario.
+    #[arg(long, default_value_t = 256, value_name = "N")]
+    pub count: usize,
+    /// The scenario's arrival radius, pixels.
+    #[arg(
+        long,
+        default_value_t = 10.0,
+        value_name = "R",
+        allow_hyphen_values = true
+    )]
+    pub target_radius: f64,
+    /// The scenario's step limit.
+    #[arg(long, default_value_t = 3000, value_name = "N")]
+    pub max_steps: usize,
+    /// Overwrite existing files.
+    #[arg(long)]
+    pub force: bool,
+    /// Print a JSON summary on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 const FIELD_HELP: &str = "Compute the governing field of a map (Section III of the paper).

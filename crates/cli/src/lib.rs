@@ -21,5 +21,6 @@ pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
         cli::Command::Coils(a) => commands::coils::run(&a),
         cli::Command::Demo(a) => commands::demo::run(&a),
         cli::Command::Bench(a) => commands::bench::run(&a),
+        cli::Command::Maps(a) => commands::maps::run(&a),
     }
 }

@@ -5,5 +5,6 @@ pub mod coils;
 pub mod control;
 pub mod demo;
 pub mod field;
+pub mod maps;
 pub mod run;
 pub mod trials;
