@@ -818,3 +818,215 @@ fn bad_robot_models_and_actuators_are_named() {
     );
     fails_with(&["run", sc.to_str().unwrap()], &["[actuator]", "pixel"]);
 }
+
+#[test]
+fn maps_vessel_writes_a_map_and_a_scenario_that_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("maps/vessel.png");
+    let sc = dir.path().join("vessel.json");
+    let o = swarmsteer(&[
+        "maps",
+        "vessel",
+        "--seed",
+        "3",
+        "--size",
+        "120",
+        "--out",
+        png.to_str().unwrap(),
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--count",
+        "20",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(summary["name"], "vessel-120-s3");
+    assert!(summary["tips"].as_u64().unwrap() >= 4, "{summary}");
+    assert_eq!(image_size(&png), (120, 120));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sc).unwrap()).unwrap();
+    assert_eq!(v["map"], "maps/vessel.png");
+    assert_eq!(v["name"], "vessel");
+    assert_eq!(v["spawn"]["points"].as_array().unwrap().len(), 20);
+    assert_eq!(
+        (v["target_radius"].as_f64(), v["max_steps"].as_u64()),
+        (Some(10.0), Some(3000))
+    );
+    // The same seed gives the same files.
+    let again = dir.path().join("again.png");
+    let o = swarmsteer(&[
+        "maps",
+        "vessel",
+        "--seed",
+        "3",
+        "--size",
+        "120",
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&png).unwrap(), std::fs::read(&again).unwrap());
+    // `run` accepts the scenario: every robot starts on free space.
+    let o = swarmsteer(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--policy",
+        "mean-shift",
+        "--max-steps",
+        "300",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["agents"], 20);
+}
+
+#[test]
+fn maps_maze_scenario_spreads_robots_uniformly() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("maze.png");
+    let sc = dir.path().join("out/maze.json");
+    let o = swarmsteer(&[
+        "maps",
+        "maze",
+        "--seed",
+        "1",
+        "--size",
+        "100",
+        "--corridor",
+        "4",
+        "--loops",
+        "0.1",
+        "--out",
+        png.to_str().unwrap(),
+        "--scenario",
+        sc.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("maze-100-c4-s1-l0.1") && text.contains("256 robots uniform"),
+        "{text}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&sc).unwrap()).unwrap();
+    assert_eq!(v["map"], "../maze.png");
+    let points = v["spawn"]["points"].as_array().unwrap();
+    assert_eq!(points.len(), 256);
+    let s = swarmsteer_io::load_scenario(&sc).unwrap();
+    let map = swarmsteer_io::load_map(&s.map, &swarmsteer_io::LoadOptions::default()).unwrap();
+    let swarmsteer_io::Spawn::Points(points) = s.spawn else {
+        panic!("points expected")
+    };
+    assert!(
+        points
+            .iter()
+            .all(|p| map.is_free(p[0] as usize, p[1] as usize))
+    );
+}
+
+#[test]
+fn maps_refuses_to_overwrite_and_rejects_bad_arguments() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("m.png");
+    let sc = dir.path().join("m.json");
+    std::fs::write(&sc, b"precious").unwrap();
+    let args = [
+        "maps",
+        "maze",
+        "--size",
+        "64",
+        "--out",
+        png.to_str().unwrap(),
+        "--scenario",
+        sc.to_str().unwrap(),
+    ];
+    fails_with(&args, &["refusing to overwrite", "m.json", "--force"]);
+    assert!(!png.exists(), "nothing is written when an output exists");
+    assert_eq!(std::fs::read(&sc).unwrap(), b"precious");
+    let mut forced = args.to_vec();
+    forced.push("--force");
+    let o = swarmsteer(&forced);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read_to_string(&sc).unwrap().contains("\"spawn\""));
+
+    let out = dir.path().join("x.png");
+    let out = out.to_str().unwrap();
+    fails_with(
+        &["maps", "vessel", "--size", "20", "--out", out],
+        &["cannot generate the map", "size", "20", "32"],
+    );
+    fails_with(
+        &["maps", "maze", "--corridor", "0", "--out", out],
+        &["corridor", "from 1 to 10"],
+    );
+    fails_with(
+        &[
+            "maps",
+            "maze",
+            "--size",
+            "40",
+            "--corridor",
+            "10",
+            "--out",
+            out,
+        ],
+        &["corridor", "too wide"],
+    );
+    fails_with(
+        &["maps", "maze", "--loops", "1.5", "--out", out],
+        &["loops", "1.5"],
+    );
+    fails_with(
+        &["maps", "maze", "--loops", "NaN", "--out", out],
+        &["loops"],
+    );
+    assert!(!Path::new(out).exists());
+}
+
+#[test]
+fn the_committed_gathering_benchmarks_are_valid_and_reproducible() {
+    let dir = data("gather");
+    let mut names = Vec::new();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_some_and(|e| e == "json") {
+            names.push(p.file_stem().unwrap().to_string_lossy().into_owned());
+            let s = swarmsteer_io::load_scenario(&p).unwrap();
+            let map =
+                swarmsteer_io::load_map(&s.map, &swarmsteer_io::LoadOptions::default()).unwrap();
+            assert!(map.is_free(s.target[0] as usize, s.target[1] as usize));
+            assert_eq!((s.target_radius, s.max_steps), (10.0, 3000));
+            let swarmsteer_io::Spawn::Points(points) = s.spawn else {
+                panic!("{}: points expected", p.display())
+            };
+            assert_eq!(points.len(), 256);
+            assert!(
+                points
+                    .iter()
+                    .all(|q| map.is_free(q[0] as usize, q[1] as usize))
+            );
+        }
+    }
+    assert!(names.len() >= 8, "{names:?}");
+    // The README's command gives the committed map again.
+    let tmp = tempfile::tempdir().unwrap();
+    let png = tmp.path().join("v.png");
+    let o = swarmsteer(&[
+        "maps",
+        "vessel",
+        "--seed",
+        "1",
+        "--size",
+        "200",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let opts = swarmsteer_io::LoadOptions::default();
+    assert_eq!(
+        swarmsteer_io::load_map(&png, &opts).unwrap(),
+        swarmsteer_io::load_map(&dir.join("vessel-200.png"), &opts).unwrap()
+    );
+}

@@ -24,7 +24,7 @@ const MIN_CELLS: usize = 4;
 /// # Arguments
 /// * `size` — side of the square canvas, 32–16384 pixels;
 /// * `seed` — the random generator's seed: the same arguments give the same maze;
-/// * `corridor` — corridor width, 1–[`MAX_CORRIDOR`] pixels, with at least 4 cells per
+/// * `corridor` — corridor width, 1–10 pixels, with at least 4 cells per
 ///   side;
 /// * `loops` — probability in `[0, 1]` that a wall of the perfect maze is removed
 ///   (0: a perfect maze, exactly one path between two cells).

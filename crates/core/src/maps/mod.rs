@@ -22,7 +22,7 @@
 mod maze;
 mod vessel;
 
-pub use maze::maze;
+pub use maze::{MAX_CORRIDOR, maze};
 pub use vessel::vessel;
 
 use std::collections::VecDeque;
