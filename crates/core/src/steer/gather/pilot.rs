@@ -41,7 +41,7 @@ impl Default for GatherParams {
     fn default() -> Self {
         Self {
             run_lengths: vec![1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64],
-            pair_lengths: vec![2, 4, 8, 16, 32],
+            pair_lengths: vec![4, 16],
         }
     }
 }

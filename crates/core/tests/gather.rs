@@ -1,0 +1,238 @@
+//! Grid-world physics, planners against the simulation, and the gathering policies.
+
+use swarmsteer_core::maps;
+use swarmsteer_core::motion::cells::CellWorld;
+use swarmsteer_core::motion::{Motion, Response, RobotModel};
+use swarmsteer_core::sim::{Arrival, Driver, SimParams, Swarm, advance, simulate};
+use swarmsteer_core::steer::{PolicySpec, evenly_spaced};
+use swarmsteer_core::{Field, FieldParams, FieldSolver, Grid2, Pde, Target};
+
+/// A field on a map drawn as rows of '.' (free) and '#' (wall).
+fn field_of(rows: &[&str], target: [f64; 2], radius: f64) -> Field<2> {
+    let free: Vec<bool> = rows
+        .iter()
+        .flat_map(|r| r.chars().map(|c| c != '#'))
+        .collect();
+    let g = Grid2::new([rows[0].len(), rows.len()], &free).unwrap();
+    let params = FieldParams {
+        pde: Pde::Harmonic,
+        ..FieldParams::default()
+    };
+    FieldSolver::new(g, params)
+        .unwrap()
+        .solve(&Target {
+            position: target,
+            radius,
+        })
+        .unwrap()
+}
+
+fn grid_params(max_steps: usize) -> SimParams {
+    SimParams {
+        motion: Motion::Grid,
+        arrival: Arrival::Continue,
+        max_steps,
+        ..SimParams::default()
+    }
+}
+
+const E: [f64; 2] = [1.0, 0.0];
+const SE: [f64; 2] = [
+    std::f64::consts::FRAC_1_SQRT_2,
+    std::f64::consts::FRAC_1_SQRT_2,
+];
+const W: [f64; 2] = [-1.0, 0.0];
+
+#[test]
+fn grid_moves_are_exact_blocked_robots_stay_and_merges_are_for_good() {
+    let field = field_of(
+        &["........", "...#....", "..#.....", "........"],
+        [7.0, 3.0],
+        0.0,
+    );
+    // Robot 0 is blocked by the wall at (3,1); robot 1 passes diagonally between the
+    // touching walls (3,1) and (2,2); robot 2 starts off-centre and is settled.
+    let start = vec![[2.0, 1.0], [2.0, 1.0], [0.3, 0.2]];
+    let mut swarm = Swarm::new(&field, start).unwrap();
+    let params = grid_params(10);
+    let plan = [E, W, SE, E];
+    simulate(
+        &field,
+        &mut swarm,
+        Driver::Plan(&plan),
+        &params,
+        |_, _, _| {},
+    )
+    .unwrap();
+    // E: (2,1) blocked → stays; (0,0) → (1,0). W: (2,1) → (1,1); (1,0) → (0,0).
+    // SE: (1,1) → (2,2)? a wall: stays; (0,0) → (1,1): the two robots merge.
+    // E: both (1,1) → (2,1).
+    assert_eq!(swarm.positions[0], [2.0, 1.0]);
+    assert_eq!(swarm.positions[1], [2.0, 1.0]);
+    assert_eq!(swarm.positions[2], [2.0, 1.0]);
+
+    // A diagonal passes between two diagonally touching wall cells.
+    let mut swarm = Swarm::new(&field, vec![[2.0, 1.0]]).unwrap();
+    simulate(
+        &field,
+        &mut swarm,
+        Driver::Plan(&[SE]),
+        &params,
+        |_, _, _| {},
+    )
+    .unwrap();
+    assert_eq!(swarm.positions[0], [3.0, 2.0]);
+}
+
+#[test]
+fn grid_motion_refuses_what_it_cannot_model() {
+    let base = grid_params(10);
+    for (params, key) in [
+        (
+            SimParams {
+                noise: 0.3,
+                ..base.clone()
+            },
+            "noise",
+        ),
+        (
+            SimParams {
+                directions: Some(6),
+                ..base.clone()
+            },
+            "directions",
+        ),
+        (
+            SimParams {
+                speed: 2.0,
+                ..base.clone()
+            },
+            "speed",
+        ),
+    ] {
+        let e = params.validate().unwrap_err().to_string();
+        assert!(e.contains(key), "{e}");
+    }
+    assert!(
+        SimParams {
+            directions: Some(4),
+            ..base
+        }
+        .validate()
+        .is_ok()
+    );
+}
+
+/// The generated 100² vessel tree with `n` robots spread over it.
+fn vessel(n: usize) -> (Field<2>, Vec<[f64; 2]>) {
+    let m = maps::vessel(100, 1).unwrap();
+    let start = m.robots_uniform(n, 1, m.target_radius);
+    let target = Target {
+        position: m.target,
+        radius: m.target_radius,
+    };
+    let params = FieldParams {
+        pde: Pde::Harmonic,
+        ..FieldParams::default()
+    };
+    let field = FieldSolver::new(m.canvas.into_grid(), params)
+        .unwrap()
+        .solve(&target)
+        .unwrap();
+    (field, start)
+}
+
+#[test]
+fn the_planners_cell_world_moves_exactly_as_the_simulation() {
+    let (field, start) = vessel(200);
+    let params = grid_params(1);
+    let world = CellWorld::new(&field, &evenly_spaced(8));
+    let mut swarm = Swarm::new(&field, start.clone()).unwrap();
+    let mut occ = world.occupied(start.iter().copied());
+    let mut rng = 12345u64;
+    for step in 0..300 {
+        rng = rng
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let m = (rng >> 33) as usize % 8;
+        advance(&field, &mut swarm, world.direction(m), step, &params);
+        occ = world.step(&occ, m);
+        assert_eq!(
+            world.occupied(swarm.positions.iter().copied()),
+            occ,
+            "step {step}"
+        );
+    }
+    // Merges only: the number of occupied cells never grew.
+    assert!(occ.len() < 200);
+    assert_eq!(occ.counts.iter().sum::<u32>(), 200);
+}
+
+#[test]
+fn planners_predict_the_simulated_slide_motion_with_the_robot_model() {
+    // Offset response and speed spread: the rollout planners use is the simulation's.
+    let (field, start) = vessel(50);
+    let params = SimParams {
+        robots: RobotModel {
+            response: Response::Offset { angle_deg: 25.0 },
+            speed_cv: 0.3,
+            ..RobotModel::default()
+        },
+        max_steps: 1,
+        ..SimParams::default()
+    };
+    let mut swarm = Swarm::new(&field, start.clone()).unwrap();
+    swarm.assign_speeds(&params.robots, params.seed);
+    let roll = params.rollout(&field);
+    let mut qs = start;
+    let mut done = vec![false; qs.len()];
+    for step in 0..200 {
+        let a = step as f64 * 0.05;
+        let u = [a.cos(), a.sin()];
+        advance(&field, &mut swarm, u, step, &params);
+        roll.advance(&mut qs, &swarm.speed, &mut done, u);
+        assert_eq!(qs, swarm.positions, "step {step}");
+    }
+}
+
+fn gathered(field: &Field<2>, start: &[[f64; 2]], policy: &str) -> (Option<usize>, usize) {
+    let mut p = PolicySpec::from_name(policy).unwrap().build::<2>().unwrap();
+    let mut swarm = Swarm::new(field, start.to_vec()).unwrap();
+    let out = simulate(
+        field,
+        &mut swarm,
+        Driver::Policy(p.as_mut()),
+        &grid_params(20_000),
+        |_, _, _| {},
+    )
+    .unwrap();
+    (out.steps_to(1.0), out.lower_bound)
+}
+
+#[test]
+fn every_gathering_policy_gets_every_robot_into_the_target_at_once() {
+    let (field, start) = vessel(64);
+    let (dsp, bound) = gathered(&field, &start, "dsp");
+    let dsp = dsp.expect("dsp is complete");
+    assert!(dsp >= bound);
+    for name in ["mte", "min-sum"] {
+        let (steps, _) = gathered(&field, &start, name);
+        assert!(steps.is_some(), "{name} did not gather");
+    }
+    // The pilot method is never worse than its rollouts, DSP among them.
+    let (gather, _) = gathered(&field, &start, "gather");
+    let gather = gather.expect("gather gathers");
+    assert!(
+        gather >= bound && gather <= dsp,
+        "gather {gather}, dsp {dsp}"
+    );
+}
+
+#[test]
+fn gathering_is_deterministic() {
+    let (field, start) = vessel(32);
+    assert_eq!(
+        gathered(&field, &start, "gather"),
+        gathered(&field, &start, "gather")
+    );
+}
