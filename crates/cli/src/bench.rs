@@ -373,3 +373,118 @@ pub fn monte_carlo_table(r: &MonteCarloRow) -> String {
         100.0 * r.reached_mean
     )
 }
+
+/// One row of the gathering benchmark.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct GatherRow {
+    /// Benchmark map name.
+    pub map: String,
+    /// Free pixels of the map.
+    pub free: usize,
+    /// Robots.
+    pub robots: usize,
+    /// Motion model.
+    pub motion: &'static str,
+    /// Policy.
+    pub policy: String,
+    /// Steps until every robot was inside the target at once (null: not within the
+    /// step limit).
+    pub steps_to_all_in_target: Option<usize>,
+    /// The lower bound on those steps.
+    pub lower_bound: usize,
+    /// Their ratio.
+    pub ratio: Option<f64>,
+    /// Wall-clock milliseconds per step (every re-plan included).
+    pub per_step_ms: f64,
+    /// The slowest step, ms.
+    pub worst_step_ms: f64,
+}
+
+/// The benchmark map `name` of `tests/data/gather/`, generated with the same seed and
+/// settings as the committed files.
+pub fn gather_map(name: &str) -> anyhow::Result<swarmsteer_core::maps::GeneratedMap> {
+    use swarmsteer_core::maps::{maze, vessel};
+    Ok(match name {
+        "vessel-100" => vessel(100, 1)?,
+        "vessel-200" => vessel(200, 1)?,
+        "vessel-300" => vessel(300, 1)?,
+        "vessel-400" => vessel(400, 1)?,
+        "maze-100-c2" => maze(100, 1, 2, 0.0)?,
+        "maze-200-c4" => maze(200, 1, 4, 0.05)?,
+        "maze-300-c6" => maze(300, 1, 6, 0.1)?,
+        "maze-400-c8" => maze(400, 1, 8, 0.2)?,
+        other => anyhow::bail!(
+            "unknown benchmark map '{other}' (vessel-100, vessel-200, vessel-300, vessel-400, \
+             maze-100-c2, maze-200-c4, maze-300-c6, maze-400-c8)"
+        ),
+    })
+}
+
+/// Gather `robots` robots spread uniformly over benchmark map `name` with `policy`
+/// under grid motion (8 directions, arrival `continue`).
+pub fn gather(name: &str, policy: &str, robots: usize, max_steps: usize) -> anyhow::Result<GatherRow> {
+    use swarmsteer_core::motion::Motion;
+    use swarmsteer_core::sim::{Arrival, Driver, SimParams, Swarm, simulate};
+    use swarmsteer_core::steer::PolicySpec;
+    let map = gather_map(name)?;
+    let start = map.robots_uniform(robots, 1, map.target_radius);
+    let target = Target {
+        position: map.target,
+        radius: map.target_radius,
+    };
+    let free = map.canvas.free_count();
+    let solver = FieldSolver::new(map.canvas.into_grid(), FieldParams::default())?;
+    let field = solver.solve(&target)?;
+    let mut p = PolicySpec::from_name(policy)?.build::<2>()?;
+    let mut swarm = Swarm::new(&field, start)?;
+    let params = SimParams {
+        motion: Motion::Grid,
+        arrival: Arrival::Continue,
+        max_steps,
+        ..SimParams::default()
+    };
+    let out = simulate(&field, &mut swarm, Driver::Policy(p.as_mut()), &params, |_, _, _| {})?;
+    let all = out.steps_to(1.0);
+    Ok(GatherRow {
+        map: name.to_string(),
+        free,
+        robots,
+        motion: "grid",
+        policy: policy.to_string(),
+        steps_to_all_in_target: all,
+        lower_bound: out.lower_bound,
+        ratio: all.map(|s| s as f64 / out.lower_bound.max(1) as f64),
+        per_step_ms: 1000.0 * out.wall_time_s / out.steps.len().max(1) as f64,
+        worst_step_ms: 1000.0 * out.worst_step_s,
+    })
+}
+
+/// One row as a Markdown table line.
+pub fn gather_line(r: &GatherRow) -> String {
+    let opt = |v: Option<usize>| v.map_or("never".to_string(), |s| s.to_string());
+    format!(
+        "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.1} |",
+        r.map,
+        r.free,
+        r.robots,
+        r.motion,
+        r.policy,
+        opt(r.steps_to_all_in_target),
+        r.lower_bound,
+        r.ratio.map_or("–".to_string(), |x| format!("{x:.2}×")),
+        r.per_step_ms,
+        r.worst_step_ms
+    )
+}
+
+/// The gathering rows as a Markdown table.
+pub fn gather_table(rows: &[GatherRow]) -> String {
+    let mut s = String::from(
+        "| map | free px | robots | motion | policy | steps to all in target | lower bound | ratio | ms/step | worst step ms |\n|---|---:|---:|---|---|---:|---:|---:|---:|---:|\n",
+    );
+    for r in rows {
+        s.push_str(&gather_line(r));
+        s.push('\n');
+    }
+    s
+}

@@ -593,4 +593,33 @@ pub struct BenchArgs {
     /// Monte Carlo: steps per trial.
     #[arg(long, default_value_t = 3000, value_name = "N")]
     pub trial_steps: usize,
+    /// Instead: the gathering table. Each benchmark map of tests/data/gather/ is
+    /// generated anew (same seeds), --gather-robots robots uniform over its free
+    /// pixels, grid motion, 8 directions, target radius 10, arrival `continue`; every
+    /// policy of --gather-policies: steps until every robot is in the target at once,
+    /// the lower bound, their ratio, ms per step and the slowest step.
+    #[arg(long)]
+    pub gather: bool,
+    /// Gathering: the maps (names as in tests/data/gather/).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "vessel-100,maze-100-c2,vessel-200,maze-200-c4",
+        value_name = "LIST"
+    )]
+    pub gather_maps: Vec<String>,
+    /// Gathering: the policies.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "gather,min-sum,mte,dsp",
+        value_name = "LIST"
+    )]
+    pub gather_policies: Vec<String>,
+    /// Gathering: robots per map.
+    #[arg(long, default_value_t = 256, value_name = "N")]
+    pub gather_robots: usize,
+    /// Gathering: step limit of a run.
+    #[arg(long, default_value_t = 30_000, value_name = "N")]
+    pub gather_steps: usize,
 }

@@ -487,6 +487,8 @@ fn control_answers_each_line_and_survives_bad_ones() {
             "10",
             "--directions",
             "8",
+            "--policy",
+            "mean-shift",
         ])
         .stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())

@@ -9,6 +9,25 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if args.sizes.iter().any(|&s| s < 16) {
         bail!("--sizes: every grid side must be at least 16");
     }
+    if args.gather {
+        if args.gather_robots == 0 || args.gather_steps == 0 {
+            bail!("--gather-robots and --gather-steps must be at least 1");
+        }
+        let mut rows = Vec::new();
+        for name in &args.gather_maps {
+            for policy in &args.gather_policies {
+                let row = crate::bench::gather(name, policy, args.gather_robots, args.gather_steps)?;
+                eprintln!("{}", crate::bench::gather_line(&row));
+                rows.push(row);
+            }
+        }
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&rows)?);
+        } else {
+            print!("{}", crate::bench::gather_table(&rows));
+        }
+        return Ok(());
+    }
     if args.monte_carlo {
         if args.trials == 0 || args.trial_robots == 0 || args.trial_steps == 0 {
             bail!("--trials, --trial-robots and --trial-steps must be at least 1");
