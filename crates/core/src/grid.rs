@@ -1,7 +1,10 @@
 //! The free space Ω of a map as a regular grid, and its boundary rings.
 
+use std::sync::{Arc, OnceLock};
+
 use crate::error::CoreError;
 use crate::layout::{Layout, axis_offsets};
+use crate::motion::WallNormals;
 
 /// Ghost layers around every internal array: enough for the biharmonic stencil
 /// (radius 2) and for the 16-neighbourhood of the distance computation.
@@ -20,6 +23,9 @@ pub struct Grid<const D: usize> {
     free: Vec<bool>,
     depth: Vec<u8>,
     free_nodes: usize,
+    /// The smooth walls' normals, built on first use (sliding robots need them, most
+    /// other users do not).
+    walls: OnceLock<Arc<WallNormals<D>>>,
 }
 
 /// A planar map.
@@ -73,6 +79,7 @@ impl<const D: usize> Grid<D> {
             free,
             depth,
             free_nodes,
+            walls: OnceLock::new(),
         })
     }
 
@@ -104,6 +111,13 @@ impl<const D: usize> Grid<D> {
     /// Padded depth array (0 obstacle, 1 ∂Ω, 2 second ring, 3 deeper).
     pub fn depth_padded(&self) -> &[u8] {
         &self.depth
+    }
+
+    /// The unit normals of the walls as smooth surfaces at the boundary nodes
+    /// ([`WallNormals`]), computed on the first call (linear time; about a tenth of a
+    /// second for a 2048² map) and kept.
+    pub fn wall_normals(&self) -> &WallNormals<D> {
+        self.walls.get_or_init(|| Arc::new(WallNormals::new(self)))
     }
 
     /// Whether the node at integer coordinates `c` exists and is free.

@@ -4,7 +4,8 @@
 use swarmsteer_core::maps;
 use swarmsteer_core::motion::{Motion, RobotModel};
 use swarmsteer_core::sim::{
-    Arrival, Driver, RobotState, SimParams, Swarm, agents, simulate, slide, spawn_in_regions,
+    Arrival, Driver, RobotState, SimParams, Swarm, agents, simulate, slide, slide_path,
+    spawn_in_regions,
 };
 use swarmsteer_core::steer::{
     MeanShift, MeanShiftParams, Policy, PolicySpec, StepContext, evenly_spaced,
@@ -32,10 +33,30 @@ fn leaves(field: &Field<2>, count: usize) -> Vec<[f64; 2]> {
     spawn_in_regions(field, &regions, count, 2).unwrap()
 }
 
+/// Every straight leg of `path` lies in free space (sampled finely enough that no
+/// pixel is skipped: the legs of one move are at most a few pixels long).
+fn assert_legs_free(grid: &swarmsteer_core::Grid2, path: &[[f64; 2]]) {
+    for w in path.windows(2) {
+        let len = ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt();
+        let samples = (len * 64.0).ceil().max(1.0) as usize;
+        for s in 0..=samples {
+            let t = s as f64 / samples as f64;
+            let r = [
+                w[0][0] + t * (w[1][0] - w[0][0]),
+                w[0][1] + t * (w[1][1] - w[0][1]),
+            ];
+            assert!(
+                grid.point_is_free(r),
+                "leg {:?} -> {:?} crosses a wall at {r:?}",
+                w[0],
+                w[1]
+            );
+        }
+    }
+}
+
 #[test]
 fn random_moves_never_end_in_or_jump_over_a_wall() {
-    let m = maps::scattered_disks(128, 40, 9);
-    let grid = m.canvas.into_grid();
     let mut state = 12345u64;
     let mut next = || {
         state = state
@@ -43,38 +64,36 @@ fn random_moves_never_end_in_or_jump_over_a_wall() {
             .wrapping_add(1442695040888963407);
         (state >> 11) as f64 / (1u64 << 53) as f64
     };
-    let mut p = m.target;
-    for _ in 0..20000 {
-        let v = [6.0 * next() - 3.0, 6.0 * next() - 3.0];
-        let q = slide(&grid, p, v);
-        assert!(grid.point_is_free(q), "{p:?} + {v:?} -> {q:?} is in a wall");
-        // An unobstructed move is exact, and no wall lies between p and q.
-        let free_move = (q[0] - p[0] - v[0]).abs() < 1e-9 && (q[1] - p[1] - v[1]).abs() < 1e-9;
-        for s in (0..=50).filter(|_| free_move) {
-            let t = s as f64 / 50.0;
-            let r = [p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])];
+    // Disks, and random pixel noise (thin walls, diagonal touching pixels, corridors).
+    let disks = maps::scattered_disks(128, 40, 9);
+    let mut grids = vec![(disks.canvas.into_grid(), disks.target)];
+    for density in [0.15, 0.35] {
+        let (w, h) = (64usize, 48usize);
+        let free: Vec<bool> = (0..w * h).map(|_| next() > density).collect();
+        let grid = swarmsteer_core::Grid2::new([w, h], &free).unwrap();
+        let start = (0..w * h).find(|&i| free[i]).unwrap();
+        grids.push((grid, [(start % w) as f64, (start / w) as f64]));
+    }
+    for (grid, start) in grids {
+        let mut p = start;
+        for i in 0..20000 {
+            let reach = if i % 10 == 0 { 12.0 } else { 3.0 };
+            let v = [reach * (2.0 * next() - 1.0), reach * (2.0 * next() - 1.0)];
+            let (path, _) = slide_path(&grid, p, v);
+            let q = *path.last().unwrap();
+            assert_eq!(q, slide(&grid, p, v));
+            assert!(grid.point_is_free(q), "{p:?} + {v:?} -> {q:?} is in a wall");
+            assert_legs_free(&grid, &path);
+            let walked: f64 = path
+                .windows(2)
+                .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
+                .sum();
             assert!(
-                grid.point_is_free(r),
-                "segment {p:?} -> {q:?} crosses a wall at {r:?}"
+                walked <= (v[0] * v[0] + v[1] * v[1]).sqrt() + 1e-9,
+                "sliding never lengthens a move: {p:?} + {v:?} -> {path:?}"
             );
+            p = q;
         }
-        let moved = ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
-        assert!(
-            moved <= (v[0] * v[0] + v[1] * v[1]).sqrt() + 1e-9,
-            "sliding never lengthens a move"
-        );
-        // A blocked move is a slide: it never ends farther along any axis than asked.
-        if !free_move {
-            for k in 0..2 {
-                let along = if v[k] >= 0.0 {
-                    q[k] - p[k]
-                } else {
-                    p[k] - q[k]
-                };
-                assert!(along <= v[k].abs() + 1e-6, "{p:?} + {v:?} -> {q:?}");
-            }
-        }
-        p = q;
     }
 }
 

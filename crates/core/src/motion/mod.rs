@@ -24,6 +24,7 @@ mod grid;
 pub(crate) mod random;
 mod robots;
 mod slide;
+mod walls;
 
 use serde::{Deserialize, Serialize};
 
@@ -33,7 +34,8 @@ use crate::grid::Grid;
 pub use grid::{grid_move, lattice_step};
 pub use random::trial_seed;
 pub use robots::{PRESETS, Preset, Response, RobotModel};
-pub use slide::{slide, slide_with_contact};
+pub use slide::{slide, slide_path, slide_with_contact};
+pub use walls::WallNormals;
 
 /// The motion model: how a commanded move meets the walls.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]

@@ -20,7 +20,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use crate::motion::{
-    Arrival, Motion, PRESETS, Preset, Response, RobotModel, slide, slide_with_contact, trial_seed,
+    Arrival, Motion, PRESETS, Preset, Response, RobotModel, slide, slide_path, slide_with_contact,
+    trial_seed,
 };
 pub use spawn::spawn_in_regions;
 pub use trials::{Summary, TrialDriver, reach_band, run_trials};
