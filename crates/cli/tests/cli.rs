@@ -463,8 +463,15 @@ fn run_all_policies_on_a_shared_scenario() {
     };
     assert_eq!(by("lookahead")["reached_fraction"], 1.0);
     assert_eq!(by("mean-shift")["reached_fraction"], 1.0);
-    assert!(by("lookahead")["steps_to_100"].as_u64() < by("mean-shift")["steps_to_100"].as_u64());
-    assert_eq!(by("average")["reached"], 0, "the paper's straw man");
+    // Both are faster than on the pixel staircase (lookahead 921 → 807 steps,
+    // mean-shift 1011 → 526): sliding along the branch's inclined walls helps the
+    // paper's policy most.
+    assert!(by("lookahead")["steps_to_100"].as_u64() < Some(900));
+    assert!(by("mean-shift")["steps_to_100"].as_u64() < Some(900));
+    assert!(
+        by("average")["reached_fraction"].as_f64() < Some(0.05),
+        "the paper's straw man (10 of 400 slide home along the walls)"
+    );
     for p in swarmsteer_core::steer::PolicySpec::NAMES {
         assert!(out.join(p).join("plan.csv").exists());
         assert!(!out.join(p).join("swarm.gif").exists(), "--no-gif");
@@ -764,7 +771,7 @@ fn trials_are_seeded_summarised_and_thread_independent() {
         .map(|t| t["seed"].as_u64().unwrap())
         .collect();
     assert_eq!(seeds.len(), 12, "every trial has its own seed");
-    assert_eq!(a["robots"]["speed_cv"], 0.315, "the preset was applied");
+    assert_eq!(a["robots"]["speed_cv"], 0.2, "the preset was applied");
     assert!(out.join("trials.json").is_file());
     assert_eq!(image_size(&out.join("reach.png")).0, 900);
 }

@@ -114,8 +114,9 @@ impl<const D: usize> Grid<D> {
     }
 
     /// The unit normals of the walls as smooth surfaces at the boundary nodes
-    /// ([`WallNormals`]), computed on the first call (linear time; about a tenth of a
-    /// second for a 2048² map) and kept.
+    /// ([`WallNormals`]), computed on the first call and kept: about 2 µs per boundary
+    /// node (0.09 s for a 2048² map of 400 disks with 48,000 boundary nodes, where
+    /// `Grid::new` takes 0.02 s).
     pub fn wall_normals(&self) -> &WallNormals<D> {
         self.walls.get_or_init(|| Arc::new(WallNormals::new(self)))
     }

@@ -367,7 +367,8 @@ fn the_escort_rule_takes_over_after_the_patience_runs_out() {
 
 #[test]
 fn short_moves_along_walls_never_cross_them() {
-    // Moves of at most one pixel per axis take the fast path when no wall is near.
+    // Moves of at most one pixel per axis take the fast path when no wall is near;
+    // near one, a move may turn round a corner: each of its legs is straight and free.
     let m = maps::scattered_disks(96, 30, 4);
     let grid = m.canvas.into_grid();
     let mut state = 777u64;
@@ -380,16 +381,11 @@ fn short_moves_along_walls_never_cross_them() {
     let mut p = m.target;
     for _ in 0..50000 {
         let v = [2.0 * next() - 1.0, 2.0 * next() - 1.0];
-        let q = slide(&grid, p, v);
+        let (path, _) = slide_path(&grid, p, v);
+        let q = *path.last().unwrap();
+        assert_eq!(q, slide(&grid, p, v));
         assert!(grid.point_is_free(q), "{p:?} + {v:?} -> {q:?} is in a wall");
-        for s in 0..=40 {
-            let t = s as f64 / 40.0;
-            let r = [p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])];
-            assert!(
-                grid.point_is_free(r),
-                "{p:?} -> {q:?} crosses a wall at {r:?}"
-            );
-        }
+        assert_legs_free(&grid, &path);
         p = q;
     }
 }

@@ -70,13 +70,17 @@ pub struct Preset {
 /// `paper-rig` reproduces the reaching rates of the paper's experiments (Section V)
 /// with the paper's `mean-shift` policy: about 76 % of the robots in the serpentine
 /// channel and over 90 % in the branch-shaped channel (100 trials on the `channel` and
-/// `branch` example scenarios: 75.9 % and 91.4 %). Losses come from robots sticking to
+/// `branch` example scenarios: 75.3 % and 92.0 %). Losses come from robots sticking to
 /// the substrate and, in the long channel, from the slowest robots not arriving in
 /// time. It was found by a grid search over `speed_cv`, `stick_wall` and
-/// `stick_anywhere` with the Brownian σ held at 0.2 px/step: sticking alone loses
-/// about twice as many robots in the channel as in the branch (the channel takes
-/// twice as long), but the paper lost three times as many; the speed spread supplies
-/// the rest, because in the long channel the slow robots fall behind the swarm.
+/// `stick_anywhere` with the Brownian σ held at 0.2 px/step (30 trials per point on
+/// both scenarios, minimising the squared distance to 76 % and 91 %; the best point
+/// confirmed with 100 trials), with robots sliding along the walls as smooth surfaces:
+/// sticking alone loses about twice as many robots in the channel as in the branch
+/// (the channel takes twice as long), but the paper lost three times as many; the
+/// speed spread supplies the rest, because in the long channel the slow robots fall
+/// behind the swarm. (Fitted on the pixel staircase, which slows robots at every
+/// inclined wall, the same rates needed a 31.5 % speed spread, 7.5e-5 and 3e-5.)
 pub const PRESETS: [Preset; 2] = [
     Preset {
         name: "ideal",
@@ -91,14 +95,14 @@ pub const PRESETS: [Preset; 2] = [
     },
     Preset {
         name: "paper-rig",
-        description: "the paper's Helmholtz rig: speeds spread by 31.5 %, Brownian σ \
-                      0.2 px/step, particles sticking to the substrate (7.5e-5 per step \
-                      pressed against a wall, 3e-5 elsewhere)",
+        description: "the paper's Helmholtz rig: speeds spread by 20 %, Brownian σ \
+                      0.2 px/step, particles sticking to the substrate (9e-5 per step \
+                      pressed against a wall, 2e-4 elsewhere)",
         robots: RobotModel {
             response: Response::Force,
-            speed_cv: 0.315,
-            stick_wall: 7.5e-5,
-            stick_anywhere: 3e-5,
+            speed_cv: 0.2,
+            stick_wall: 9e-5,
+            stick_anywhere: 2e-4,
         },
         noise: 0.2,
     },

@@ -42,11 +42,11 @@ const GRAZING: f64 = 0.02;
 /// # Example
 /// ```
 /// use swarmsteer_core::{Grid2, sim::slide};
-/// // A wall at x = 2 (one pixel thick).
-/// let free: Vec<bool> = (0..25).map(|i| i % 5 != 2).collect();
-/// let g = Grid2::new([5, 5], &free).unwrap();
-/// let q = slide(&g, [1.0, 1.0], [3.0, 1.0]);
-/// assert!(q[0] < 1.5 && (q[1] - 2.0).abs() < 1e-12, "{q:?}: stopped at the wall, slid down");
+/// // A wall at x = 20 (one pixel thick) across a 40×40 map.
+/// let free: Vec<bool> = (0..1600).map(|i| i % 40 != 20).collect();
+/// let g = Grid2::new([40, 40], &free).unwrap();
+/// let q = slide(&g, [18.0, 20.0], [3.0, 1.0]);
+/// assert!(q[0] < 19.5 && (q[1] - 21.0).abs() < 1e-6, "{q:?}: stopped at the wall, slid down");
 /// ```
 pub fn slide<const D: usize>(grid: &Grid<D>, p: [f64; D], v: [f64; D]) -> [f64; D] {
     slide_with_contact(grid, p, v).0
@@ -170,7 +170,8 @@ fn press_against<const D: usize>(
     if vn >= -grazing * dot(*v, *v).sqrt() {
         return false;
     }
-    let keep = vn.max(-gap.max(0.0));
+    // Stop short of the plane by more than the skin, so that a leg never ends on a face.
+    let keep = vn.max(-(gap - 2.0 * SKIN).max(0.0));
     if keep <= vn {
         return false;
     }

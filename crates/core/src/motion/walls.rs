@@ -53,7 +53,8 @@ impl<const D: usize> WallNormals<D> {
     /// Compute the normals of `grid`.
     ///
     /// # Performance
-    /// (2·[`RADIUS`] + 1)^D + (2·[`SUPPORT_RADIUS`] + 1)^D reads per boundary node.
+    /// (2·`RADIUS` + 1)^D + (2·`SUPPORT_RADIUS` + 1)^D reads per boundary node
+    /// (about 2 µs in 2-D).
     pub fn new(grid: &Grid<D>) -> Self {
         let layout = grid.layout();
         let free = grid.free_padded();
