@@ -422,7 +422,12 @@ pub fn gather_map(name: &str) -> anyhow::Result<swarmsteer_core::maps::Generated
 
 /// Gather `robots` robots spread uniformly over benchmark map `name` with `policy`
 /// under grid motion (8 directions, arrival `continue`).
-pub fn gather(name: &str, policy: &str, robots: usize, max_steps: usize) -> anyhow::Result<GatherRow> {
+pub fn gather(
+    name: &str,
+    policy: &str,
+    robots: usize,
+    max_steps: usize,
+) -> anyhow::Result<GatherRow> {
     use swarmsteer_core::motion::Motion;
     use swarmsteer_core::sim::{Arrival, Driver, SimParams, Swarm, simulate};
     use swarmsteer_core::steer::PolicySpec;
@@ -443,7 +448,13 @@ pub fn gather(name: &str, policy: &str, robots: usize, max_steps: usize) -> anyh
         max_steps,
         ..SimParams::default()
     };
-    let out = simulate(&field, &mut swarm, Driver::Policy(p.as_mut()), &params, |_, _, _| {})?;
+    let out = simulate(
+        &field,
+        &mut swarm,
+        Driver::Policy(p.as_mut()),
+        &params,
+        |_, _, _| {},
+    )?;
     let all = out.steps_to(1.0);
     Ok(GatherRow {
         map: name.to_string(),

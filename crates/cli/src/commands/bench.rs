@@ -16,7 +16,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let mut rows = Vec::new();
         for name in &args.gather_maps {
             for policy in &args.gather_policies {
-                let row = crate::bench::gather(name, policy, args.gather_robots, args.gather_steps)?;
+                let row =
+                    crate::bench::gather(name, policy, args.gather_robots, args.gather_steps)?;
                 eprintln!("{}", crate::bench::gather_line(&row));
                 rows.push(row);
             }

@@ -35,6 +35,14 @@ pub struct GatherParams {
     pub run_lengths: Vec<usize>,
     /// Lengths of each segment of the runs of two moves tried as prefixes.
     pub pair_lengths: Vec<usize>,
+    /// The farthest occupied cells whose way home is tried as a prefix.
+    pub leaders: usize,
+    /// Lengths of those escorts tried as prefixes.
+    pub escort_lengths: Vec<usize>,
+    /// After a better sequence is found through a prefix of length L, the next
+    /// `L / commit_divisor` moves are made without searching again (larger: more
+    /// searches, slower and usually shorter).
+    pub commit_divisor: usize,
 }
 
 impl Default for GatherParams {
@@ -42,6 +50,9 @@ impl Default for GatherParams {
         Self {
             run_lengths: vec![1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64],
             pair_lengths: vec![4, 16],
+            leaders: 6,
+            escort_lengths: vec![8, 32],
+            commit_divisor: 4,
         }
     }
 }
@@ -84,6 +95,8 @@ pub struct Gather<const D: usize> {
     /// The best complete sequence known from the predicted state.
     kept: VecDeque<u8>,
     predicted: Option<Occupied>,
+    /// Moves of the chosen prefix still to make before the next search.
+    committed: usize,
 }
 
 impl<const D: usize> Gather<D> {
@@ -95,6 +108,7 @@ impl<const D: usize> Gather<D> {
         for (name, v) in [
             ("run_lengths", &params.run_lengths),
             ("pair_lengths", &params.pair_lengths),
+            ("escort_lengths", &params.escort_lengths),
         ] {
             if v.contains(&0) || (name == "run_lengths" && v.is_empty()) {
                 return Err(CoreError::InvalidParameter {
@@ -104,11 +118,19 @@ impl<const D: usize> Gather<D> {
                 });
             }
         }
+        if params.commit_divisor == 0 {
+            return Err(CoreError::InvalidParameter {
+                name: "commit_divisor",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
         Ok(Self {
             params,
             cache: WorldCache::default(),
             kept: VecDeque::new(),
             predicted: None,
+            committed: 0,
         })
     }
 }
@@ -147,6 +169,25 @@ fn prefixes<const D: usize>(
             }
             if params.pair_lengths.contains(&len) {
                 seeds.push((m as u8, len, s.clone()));
+            }
+        }
+    }
+    // Escorts of the farthest cells, one at a time.
+    let mut far: Vec<u32> = occ.cells.clone();
+    far.sort_by_key(|&c| (std::cmp::Reverse(world.to_target(c)), c));
+    let escort_longest = params.escort_lengths.iter().copied().max().unwrap_or(0);
+    for &lead in far.iter().take(params.leaders) {
+        let (mut l, mut s, mut moves) = (lead, occ.clone(), Vec::new());
+        for len in 1..=escort_longest {
+            let Some(m) = walk_home(world, l) else { break };
+            l = world.next(l, m);
+            s = world.step(&s, m);
+            moves.push(m as u8);
+            if params.escort_lengths.contains(&len) && seen.insert(s.clone()) {
+                out.push(Prefix {
+                    moves: moves.clone(),
+                    state: s.clone(),
+                });
             }
         }
     }
@@ -195,7 +236,7 @@ impl<const D: usize> Gather<D> {
     fn improve(&mut self, world: &CellWorld<D>, occ: &Occupied) {
         let best = self.kept.len();
         let cands = prefixes(world, occ, &self.params);
-        let totals: Vec<Option<Vec<u8>>> = cands
+        let totals: Vec<Option<(Vec<u8>, usize)>> = cands
             .par_iter()
             .map(|c| {
                 let used = c.moves.len();
@@ -205,16 +246,17 @@ impl<const D: usize> Gather<D> {
                 let rest = roll_out(&mut Escort::default(), world, &c.state, best - used - 1)?;
                 let mut all = c.moves.clone();
                 all.extend(rest);
-                Some(all)
+                Some((all, used))
             })
             .collect();
         let shortest = totals
             .into_iter()
             .flatten()
-            .min_by_key(|s| s.len())
-            .filter(|s| s.len() < best);
-        if let Some(s) = shortest {
+            .min_by_key(|s| s.0.len())
+            .filter(|s| s.0.len() < best);
+        if let Some((s, used)) = shortest {
             self.kept = s.into();
+            self.committed = used / self.params.commit_divisor;
         }
     }
 }
@@ -234,8 +276,12 @@ impl<const D: usize> Policy<D> for Gather<D> {
         } else {
             if fresh || self.kept.is_empty() || self.predicted.as_ref() != Some(&occ) {
                 self.kept = Self::initial(world, &occ);
+                self.committed = 0;
             }
-            self.improve(world, &occ);
+            if self.committed == 0 {
+                self.improve(world, &occ);
+            }
+            self.committed = self.committed.saturating_sub(1);
             if std::env::var("DBG").is_ok() {
                 eprintln!(
                     "dbg k {} lb {} kept {}",
