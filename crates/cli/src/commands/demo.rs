@@ -13,6 +13,7 @@ use crate::cli::DemoArgs;
 use crate::output::OutputDir;
 use crate::scenario::builtin;
 use swarmsteer_core::actuation::ActuatorParams;
+use swarmsteer_core::motion::Motion;
 use swarmsteer_core::sim::Preset;
 use swarmsteer_core::steer::PolicySpec;
 
@@ -134,7 +135,7 @@ fn steering(args: &DemoArgs) -> Result<()> {
         let mut prep = builtin(map, &regions, count, seed, steps)?;
         // The paper's rig: every plan also becomes a coil file (3 mT, 0.1 mT steps).
         prep.actuator = Some(ActuatorParams::default());
-        let outs: Vec<OutputDir> = PolicySpec::NAMES
+        let outs: Vec<OutputDir> = PolicySpec::names_for(Motion::Slide)
             .iter()
             .map(|p| OutputDir::prepare(&dir.join(p), &RUN_FILES, args.force))
             .collect::<Result<_>>()?;
@@ -145,7 +146,7 @@ fn steering(args: &DemoArgs) -> Result<()> {
     println!("|---|---|---:|---:|---:|");
     for (prep, dir, outs) in &prepared {
         let mut runs = Vec::new();
-        for (name, out) in PolicySpec::NAMES.iter().zip(outs) {
+        for (name, out) in PolicySpec::names_for(Motion::Slide).iter().zip(outs) {
             let spec = PolicySpec::from_name(name)?;
             let mut run = simulate_run(prep, &prep.sim, Some(&spec), None, 120)?;
             attach_coils(prep, &mut run)?;

@@ -455,7 +455,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     }
     let policies: Vec<PolicySpec> = match args.policy.as_deref() {
         None => vec![prep.policy.clone()],
-        Some("all") => PolicySpec::NAMES
+        Some("all") => PolicySpec::names_for(prep.sim.motion)
             .iter()
             .map(|n| {
                 if *n == prep.policy.name() {

@@ -150,6 +150,24 @@ impl Default for PolicySpec {
 }
 
 impl PolicySpec {
+    /// The policies `--policy all` compares under a motion model: the steering
+    /// policies under slide motion; the gathering planners, `critical` and the
+    /// paper's mean-shift in the grid world. (The gathering planners also steer
+    /// sliding robots, re-planning every step, which is slow.)
+    pub fn names_for(motion: Motion) -> &'static [&'static str] {
+        match motion {
+            Motion::Slide => &[
+                "critical",
+                "shepherd",
+                "mean-shift",
+                "lookahead",
+                "average",
+                "farthest",
+            ],
+            Motion::Grid => &["gather", "critical", "mean-shift", "min-sum", "mte", "dsp"],
+        }
+    }
+
     /// The default policy for a motion model: `critical` for slide motion, `gather`
     /// for the grid world.
     pub fn default_for(motion: Motion) -> Self {
