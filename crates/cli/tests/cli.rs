@@ -450,9 +450,13 @@ fn run_all_policies_on_a_shared_scenario() {
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let reports = v.as_array().unwrap();
-    assert_eq!(
-        reports.len(),
-        swarmsteer_core::steer::PolicySpec::NAMES.len()
+    let names =
+        swarmsteer_core::steer::PolicySpec::names_for(swarmsteer_core::motion::Motion::Slide);
+    assert_eq!(reports.len(), names.len());
+    assert!(
+        names
+            .iter()
+            .all(|n| reports.iter().any(|r| r["policy"] == *n))
     );
     let by = |name: &str| {
         reports
@@ -472,7 +476,7 @@ fn run_all_policies_on_a_shared_scenario() {
         by("average")["reached_fraction"].as_f64() < Some(0.05),
         "the paper's straw man (10 of 400 slide home along the walls)"
     );
-    for p in swarmsteer_core::steer::PolicySpec::NAMES {
+    for p in names {
         assert!(out.join(p).join("plan.csv").exists());
         assert!(!out.join(p).join("swarm.gif").exists(), "--no-gif");
     }
@@ -1038,4 +1042,138 @@ fn the_committed_gathering_benchmarks_are_valid_and_reproducible() {
         swarmsteer_io::load_map(&png, &opts).unwrap(),
         swarmsteer_io::load_map(&dir.join("vessel-200.png"), &opts).unwrap()
     );
+}
+
+#[test]
+fn grid_motion_gathers_a_dispersed_swarm_and_reports_the_lower_bound() {
+    let sc = data("gather/vessel-100.json");
+    let run = |policy: &str| -> serde_json::Value {
+        let o = swarmsteer(&[
+            "run",
+            sc.to_str().unwrap(),
+            "--motion",
+            "grid",
+            "--arrival",
+            "continue",
+            "--policy",
+            policy,
+            "--max-steps",
+            "20000",
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let dsp = run("dsp");
+    assert_eq!(dsp["motion"], "grid");
+    assert_eq!(dsp["in_target_final"], dsp["agents"], "{dsp}");
+    let steps = dsp["steps_to_all_in_target"].as_u64().expect("dsp gathers");
+    let bound = dsp["lower_bound"].as_u64().unwrap();
+    assert!(bound > 50 && steps >= bound, "{dsp}");
+    // A continue run ends when every robot is in the target at once.
+    assert_eq!(dsp["steps"].as_u64(), Some(steps));
+    let ratio = dsp["ratio_to_lower_bound"].as_f64().unwrap();
+    assert!((ratio - steps as f64 / bound as f64).abs() < 1e-9);
+    // The default under grid motion is gather, which is never worse than DSP.
+    let o = swarmsteer(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--motion",
+        "grid",
+        "--arrival",
+        "continue",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let g: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(g["policy"], "gather");
+    assert!(
+        g["steps_to_all_in_target"].as_u64().unwrap() <= steps,
+        "{g}"
+    );
+    assert!(g["worst_step_ms"].as_f64().unwrap() >= 0.0);
+}
+
+#[test]
+fn grid_motion_refuses_noise_and_unknown_motion_models() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = data("gather/vessel-100.json");
+    fails_with(
+        &[
+            "run",
+            sc.to_str().unwrap(),
+            "--motion",
+            "grid",
+            "--noise",
+            "0.3",
+        ],
+        &["noise", "grid motion"],
+    );
+    fails_with(
+        &[
+            "run",
+            sc.to_str().unwrap(),
+            "--motion",
+            "grid",
+            "--directions",
+            "6",
+        ],
+        &["directions", "8"],
+    );
+    let bad = small_scenario(dir.path(), "motion = \"hover\"");
+    fails_with(&["run", bad.to_str().unwrap()], &["motion", "hover"]);
+    let good = small_scenario(dir.path(), "motion = \"grid\"\narrival = \"continue\"");
+    let o = swarmsteer(&[
+        "run",
+        good.to_str().unwrap(),
+        "--policy",
+        "dsp",
+        "--max-steps",
+        "20000",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["motion"], "grid");
+    assert_eq!(v["reached_fraction"], 1.0, "{v}");
+}
+
+#[test]
+fn control_in_the_grid_world_answers_king_moves() {
+    use std::io::{BufRead, BufReader, Write};
+    let map = data("gather/vessel-100.png");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_swarmsteer"))
+        .args([
+            "control",
+            "--map",
+            map.to_str().unwrap(),
+            "--target",
+            "36,91",
+            "--target-radius",
+            "10",
+            "--motion",
+            "grid",
+            "--arrival",
+            "continue",
+        ])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let scenario: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data("gather/vessel-100.json")).unwrap())
+            .unwrap();
+    let points = &scenario["spawn"]["points"];
+    writeln!(stdin, "{}", serde_json::json!({ "positions": points })).unwrap();
+    stdin.flush().unwrap();
+    let mut s = String::new();
+    out.read_line(&mut s).unwrap();
+    let a: serde_json::Value = serde_json::from_str(&s).unwrap();
+    let angle = a["angle_rad"].as_f64().expect("an answer, not an error");
+    let k = angle / (std::f64::consts::TAU / 8.0);
+    assert!((k - k.round()).abs() < 1e-9, "a king move: {a}");
+    drop(stdin);
+    assert!(child.wait().unwrap().success());
 }
