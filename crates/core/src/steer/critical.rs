@@ -29,9 +29,9 @@
 //!   is how an open swarm is first driven into a corner.
 //!
 //! Measured on the example scenarios (see the README): every robot home on the
-//! channel, branch and obstacle maps, with and without noise σ = 0.3, in fewer steps
-//! than mean-shift (1495, 858 and 771 steps without noise, where mean-shift needs
-//! 2108, 1011 and strands 41 % on the obstacle map). It costs about 1–3 ms per step
+//! channel, branch and obstacle maps, with and without noise σ = 0.3 (1427, 611 and
+//! 1026 steps without noise, where mean-shift needs 2771, 526 and strands 3 % on the
+//! obstacle map). It costs about 1–4 ms per step
 //! for hundreds to a thousand robots (the sample does not grow with the swarm), with
 //! single re-plans of 0.1–0.3 s when gathering is weighed.
 //!

@@ -8,8 +8,9 @@
 //!   that lowers `mean + max` of the remaining geodesic distance fastest per step,
 //!   holding it for the horizon it was scored at. When nothing makes progress it
 //!   escorts a robot home or first gathers the swarm against walls (also considered
-//!   once at the start). 100 % on all three example maps with and without noise, and
-//!   faster than mean-shift on each;
+//!   once at the start). 100 % on all three example maps with and without noise;
+//! * `gather`, `mte`, `dsp`, `min-sum` — planners over the occupied cells of the grid
+//!   world that gather a dispersed swarm (see [`Gather`]);
 //! * `mean-shift` — the paper's method (Eq. 8–11), [`MeanShift`];
 //! * `average` — the naive mean of all desired directions, [`Average`];
 //! * `farthest` — the desired direction of the robot farthest from the target, [`Farthest`];
