@@ -14,9 +14,10 @@
 //! merge. The sum falls at every greedy step and merges are final, so it ends.
 //!
 //! Interpretations: the pair is chosen as DSP chooses it (the farthest pair); ties go
-//! to the first move in angle order; a pair that has not merged after as many steps
-//! as the map has cells (which the paper's bound rules out, but a discrete actuator
-//! with other moves could allow) is finished by DSP.
+//! to the first move in angle order; a pair that has not merged after four times its
+//! summed distance to the extremum plus 64 steps (with king moves and walls the sum
+//! does not always fall as fast as the paper's 4-move argument has it) is finished
+//! by DSP.
 
 use crate::motion::cells::{CellWorld, NONE, Occupied};
 use crate::steer::Policy;
@@ -75,6 +76,8 @@ struct Merge {
     /// Index of the extremum.
     q: usize,
     steps: usize,
+    /// Steps allowed before DSP takes over.
+    limit: usize,
 }
 
 /// MTE's state.
@@ -148,10 +151,17 @@ impl<const D: usize> MteDecider<D> {
             let q = (0..ext.len())
                 .filter(|&i| ext[i].1[a as usize] != NONE && ext[i].1[b as usize] != NONE)
                 .min_by_key(|&i| ext[i].1[a as usize] as u64 + ext[i].1[b as usize] as u64)?;
-            self.merge = Some(Merge { a, b, q, steps: 0 });
+            let sum = ext[q].1[a as usize] as usize + ext[q].1[b as usize] as usize;
+            self.merge = Some(Merge {
+                a,
+                b,
+                q,
+                steps: 0,
+                limit: 4 * sum + 64,
+            });
         }
         let g = self.merge.expect("set");
-        if g.steps > world.cells() {
+        if g.steps > g.limit {
             // Finish this pair by DSP.
             self.merge = None;
             let mut dsp = DspDecider::default();
@@ -171,6 +181,7 @@ impl<const D: usize> MteDecider<D> {
             b: world.next(g.b, m),
             q: g.q,
             steps: g.steps + 1,
+            limit: g.limit,
         });
         Some(m)
     }
