@@ -406,30 +406,10 @@ fn build(
         .transpose()?
         .unwrap_or(0);
     let arrival = take("arrival")
-        .map(|v| {
-            let a = cx.non_empty_string("arrival", &v)?;
-            if a == "absorb" || a == "continue" {
-                Ok(a)
-            } else {
-                Err(cx.err(
-                    "arrival",
-                    format!("expected \"absorb\" or \"continue\", found {a:?}"),
-                ))
-            }
-        })
+        .map(|v| cx.one_of("arrival", &v, ["absorb", "continue"]))
         .transpose()?;
     let motion = take("motion")
-        .map(|v| {
-            let a = cx.non_empty_string("motion", &v)?;
-            if a == "slide" || a == "grid" {
-                Ok(a)
-            } else {
-                Err(cx.err(
-                    "motion",
-                    format!("expected \"slide\" or \"grid\", found {a:?}"),
-                ))
-            }
-        })
+        .map(|v| cx.one_of("motion", &v, ["slide", "grid"]))
         .transpose()?;
     let directions = take("directions")
         .map(|v| cx.count_at_least("directions", &v, 2))

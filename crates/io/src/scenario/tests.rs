@@ -466,14 +466,16 @@ fn bad_spawn() {
 #[test]
 fn arrival_and_directions() {
     let ok = parse_toml(&format!(
-        "{TOML_BASE}arrival = \"absorb\"\ndirections = 2\nspawn.points = [[1, 1]]\n"
+        "{TOML_BASE}arrival = \"absorb\"\ndirections = 2\nmotion = \"grid\"\nspawn.points = [[1, 1]]\n"
     ))
     .unwrap();
     assert_eq!(
-        (ok.arrival.as_deref(), ok.directions),
-        (Some("absorb"), Some(2))
+        (ok.arrival.as_deref(), ok.directions, ok.motion.as_deref()),
+        (Some("absorb"), Some(2), Some("grid"))
     );
     for (line, key) in [
+        ("motion = \"hover\"", "'motion'"),
+        ("motion = 3", "'motion'"),
         ("arrival = \"bounce\"", "'arrival'"),
         ("arrival = 1", "'arrival'"),
         ("directions = 1", "'directions'"),

@@ -43,6 +43,27 @@ impl Cx<'_> {
         }
     }
 
+    /// A string that is one of `choices`.
+    pub(super) fn one_of(
+        &self,
+        key: &str,
+        value: &Value,
+        choices: [&str; 2],
+    ) -> Result<String, IoError> {
+        let a = self.non_empty_string(key, value)?;
+        if choices.contains(&a.as_str()) {
+            Ok(a)
+        } else {
+            Err(self.err(
+                key,
+                format!(
+                    "expected \"{}\" or \"{}\", found {a:?}",
+                    choices[0], choices[1]
+                ),
+            ))
+        }
+    }
+
     pub(super) fn boolean(&self, key: &str, value: &Value) -> Result<bool, IoError> {
         value.as_bool().ok_or_else(|| {
             self.err(
