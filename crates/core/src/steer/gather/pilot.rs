@@ -88,6 +88,83 @@ impl<const D: usize> Decider<D> for Escort {
     }
 }
 
+/// Marks for removing duplicate cells in O(1) each: a cell is taken when its stamp
+/// differs from the current generation.
+struct Stamps {
+    stamp: Vec<u32>,
+    generation: u32,
+}
+
+impl Stamps {
+    fn new(cells: usize) -> Self {
+        Self {
+            stamp: vec![0; cells],
+            generation: 0,
+        }
+    }
+
+    /// Start a new set.
+    fn clear(&mut self) {
+        self.generation = self.generation.wrapping_add(1);
+        if self.generation == 0 {
+            self.stamp.fill(0);
+            self.generation = 1;
+        }
+    }
+
+    /// Whether `c` is new to the set (and take it).
+    fn take(&mut self, c: u32) -> bool {
+        let s = &mut self.stamp[c as usize];
+        let new = *s != self.generation;
+        *s = self.generation;
+        new
+    }
+}
+
+/// The escort rollout ([`Escort`]) from the cells `start`, made fast: the cells are
+/// kept unsorted and without duplicates, and the leader is not looked up (a leader's
+/// cell stays occupied: robots never vanish). The moves, or `None` beyond `cap`.
+fn escort_rollout<const D: usize>(
+    world: &CellWorld<D>,
+    start: &[u32],
+    cap: usize,
+    stamps: &mut Stamps,
+) -> Option<Vec<u8>> {
+    let mut cells = start.to_vec();
+    let mut next = Vec::with_capacity(cells.len());
+    let mut moves = Vec::new();
+    let mut leader: Option<u32> = None;
+    loop {
+        // The farthest cell (the lowest index on ties), as the decider picks it.
+        let mut far: Option<(u32, u32)> = None;
+        for &c in &cells {
+            let d = world.to_target(c);
+            if d > 0 && far.is_none_or(|(fd, fc)| d > fd || (d == fd && c < fc)) {
+                far = Some((d, c));
+            }
+        }
+        let Some((_, far)) = far else {
+            return Some(moves);
+        };
+        if moves.len() >= cap {
+            return None;
+        }
+        let l = leader.filter(|&l| !world.in_target(l)).unwrap_or(far);
+        let m = walk_home(world, l)?;
+        leader = Some(world.next(l, m));
+        moves.push(m as u8);
+        stamps.clear();
+        next.clear();
+        for &c in &cells {
+            let n = world.next(c, m);
+            if stamps.take(n) {
+                next.push(n);
+            }
+        }
+        std::mem::swap(&mut cells, &mut next);
+    }
+}
+
 /// The pilot-method gathering policy; see the module documentation.
 pub struct Gather<const D: usize> {
     params: GatherParams,
@@ -221,7 +298,7 @@ impl<const D: usize> Gather<D> {
     /// A complete sequence from `occ`: the shorter of the escort and DSP rollouts.
     fn initial(world: &CellWorld<D>, occ: &Occupied) -> VecDeque<u8> {
         let cap = 64 * world.cells().max(64);
-        let escort = roll_out(&mut Escort::default(), world, occ, cap);
+        let escort = escort_rollout(world, &occ.cells, cap, &mut Stamps::new(world.cells()));
         let cap = escort.as_ref().map_or(cap, |e| e.len());
         let dsp = roll_out(&mut DspDecider::default(), world, occ, cap);
         match (escort, dsp) {
@@ -238,16 +315,19 @@ impl<const D: usize> Gather<D> {
         let cands = prefixes(world, occ, &self.params);
         let totals: Vec<Option<(Vec<u8>, usize)>> = cands
             .par_iter()
-            .map(|c| {
-                let used = c.moves.len();
-                if used >= best {
-                    return None;
-                }
-                let rest = roll_out(&mut Escort::default(), world, &c.state, best - used - 1)?;
-                let mut all = c.moves.clone();
-                all.extend(rest);
-                Some((all, used))
-            })
+            .map_init(
+                || Stamps::new(world.cells()),
+                |stamps, c| {
+                    let used = c.moves.len();
+                    if used >= best {
+                        return None;
+                    }
+                    let rest = escort_rollout(world, &c.state.cells, best - used - 1, stamps)?;
+                    let mut all = c.moves.clone();
+                    all.extend(rest);
+                    Some((all, used))
+                },
+            )
             .collect();
         let shortest = totals
             .into_iter()
