@@ -143,10 +143,12 @@ fn escort_rollout<const D: usize>(
                 far = Some((d, c));
             }
         }
-        let Some((_, far)) = far else {
+        let Some((far_steps, far)) = far else {
             return Some(moves);
         };
-        if moves.len() >= cap {
+        // The farthest cell still needs `far_steps` moves: cut as soon as the cap
+        // cannot be met.
+        if moves.len() + far_steps as usize > cap {
             return None;
         }
         let l = leader.filter(|&l| !world.in_target(l)).unwrap_or(far);
