@@ -499,3 +499,121 @@ pub fn gather_table(rows: &[GatherRow]) -> String {
     }
     s
 }
+
+/// Latency of the closed loop on one benchmark map.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ControlRow {
+    /// Benchmark map name.
+    pub map: String,
+    /// Robots.
+    pub robots: usize,
+    /// Motion model.
+    pub motion: &'static str,
+    /// Policy.
+    pub policy: String,
+    /// The time budget, ms.
+    pub budget_ms: f64,
+    /// Observations answered.
+    pub answers: usize,
+    /// Median answer time, ms.
+    pub median_ms: f64,
+    /// 99th percentile of the answer time, ms.
+    pub p99_ms: f64,
+    /// The slowest answer, ms.
+    pub max_ms: f64,
+    /// Share of the answers that came from the fallback (the policy still planning).
+    pub fallback: f64,
+    /// Robots in the target after the last answer.
+    pub in_target: usize,
+}
+
+/// Steer `robots` robots spread over benchmark map `name` in closed loop for `steps`
+/// observations (each moved as the simulation moves them), timing every answer of
+/// the controller under the time budget `budget_ms`; arrival `continue`.
+pub fn control(
+    name: &str,
+    policy: &str,
+    motion: swarmsteer_core::motion::Motion,
+    robots: usize,
+    steps: usize,
+    budget_ms: f64,
+) -> anyhow::Result<ControlRow> {
+    use std::time::Duration;
+    use swarmsteer_core::control::{Controller, Source};
+    use swarmsteer_core::sim::{Arrival, SimParams, Swarm, advance};
+    use swarmsteer_core::steer::PolicySpec;
+    let map = gather_map(name)?;
+    let target = Target {
+        position: map.target,
+        radius: map.target_radius,
+    };
+    let sim = SimParams {
+        motion,
+        arrival: Arrival::Continue,
+        ..SimParams::default()
+    };
+    let solver = FieldSolver::new(map.canvas.clone().into_grid(), FieldParams::default())?;
+    let field = solver.solve(&target)?;
+    let roll = sim.rollout(&field);
+    let start: Vec<[f64; 2]> = map
+        .robots_uniform(robots, 1, map.target_radius)
+        .into_iter()
+        .map(|p| roll.settle(p))
+        .collect();
+    let mut swarm = Swarm::new(&field, start)?;
+    let budget = (budget_ms > 0.0).then(|| Duration::from_secs_f64(budget_ms / 1e3));
+    let policy_box = PolicySpec::from_name(policy)?.build::<2>()?;
+    let mut c = Controller::new(solver, target, policy_box, sim.clone(), budget)?;
+    let mut times = Vec::with_capacity(steps);
+    let mut fallbacks = 0;
+    for step in 0..steps {
+        let t = Instant::now();
+        let a = c.answer(&swarm.positions, None)?;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        fallbacks += usize::from(a.source == Source::Fallback);
+        advance(&field, &mut swarm, a.direction, step, &sim);
+    }
+    times.sort_by(f64::total_cmp);
+    let at = |q: f64| times[((times.len() - 1) as f64 * q).round() as usize];
+    Ok(ControlRow {
+        map: name.to_string(),
+        robots,
+        motion: motion.name(),
+        policy: policy.to_string(),
+        budget_ms,
+        answers: steps,
+        median_ms: at(0.5),
+        p99_ms: at(0.99),
+        max_ms: at(1.0),
+        fallback: fallbacks as f64 / steps as f64,
+        in_target: swarm
+            .positions
+            .iter()
+            .filter(|&&p| field.has_arrived(p))
+            .count(),
+    })
+}
+
+/// The closed-loop rows as a Markdown table.
+pub fn control_table(rows: &[ControlRow]) -> String {
+    let mut s = String::from(
+        "| map | robots | motion | policy | budget ms | answers | median ms | p99 ms | max ms | fallback | in target |\n|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {:.3} | {:.2} | {:.2} | {:.1} % | {} |\n",
+            r.map,
+            r.robots,
+            r.motion,
+            r.policy,
+            r.budget_ms,
+            r.answers,
+            r.median_ms,
+            r.p99_ms,
+            r.max_ms,
+            100.0 * r.fallback,
+            r.in_target
+        ));
+    }
+    s
+}

@@ -445,6 +445,24 @@ pub struct ControlArgs {
     /// Seed of the policies' randomness.
     #[arg(long, default_value_t = 0, value_name = "S")]
     pub seed: u64,
+    /// Answer every line within B milliseconds: a policy still planning by then is
+    /// answered for by the farthest robot's direction (`"source": "fallback"`); 0 waits
+    /// for every decision (answers then repeat exactly).
+    #[arg(long, default_value_t = 20.0, value_name = "B", value_parser = non_negative_f64)]
+    pub budget_ms: f64,
+    /// Longest input line accepted, MiB; a longer one is answered with an error and
+    /// skipped.
+    #[arg(long, default_value_t = 64, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..=4096))]
+    pub max_line_mib: u64,
+}
+
+/// A finite number ≥ 0.
+fn non_negative_f64(s: &str) -> Result<f64, String> {
+    s.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite() && *v >= 0.0)
+        .ok_or_else(|| format!("'{s}' is not a finite number ≥ 0"))
 }
 
 /// A target position `X,Y`.
@@ -622,4 +640,19 @@ pub struct BenchArgs {
     /// Gathering: step limit of a run.
     #[arg(long, default_value_t = 30_000, value_name = "N")]
     pub gather_steps: usize,
+    /// Instead: the closed loop's answer times. On each map of --gather-maps,
+    /// --control-robots robots uniform over it are steered for --control-steps
+    /// observations by `critical` (slide motion) and `gather` (grid motion) under the
+    /// time budget --control-budget-ms; median, 99th percentile and slowest answer.
+    #[arg(long)]
+    pub control: bool,
+    /// Closed loop: robots.
+    #[arg(long, default_value_t = 1000, value_name = "N")]
+    pub control_robots: usize,
+    /// Closed loop: observations answered.
+    #[arg(long, default_value_t = 1000, value_name = "N")]
+    pub control_steps: usize,
+    /// Closed loop: the time budget, ms (0: wait for every decision).
+    #[arg(long, default_value_t = 20.0, value_name = "B")]
+    pub control_budget_ms: f64,
 }

@@ -121,6 +121,9 @@ pub enum CoreError {
     /// The actuator configuration cannot be used.
     #[error("actuator: {0}")]
     Actuator(String),
+    /// An observation given to the closed-loop controller cannot be used.
+    #[error("observation: {0}")]
+    Observation(String),
     /// A linear solver failed.
     #[error("the {solver} solver failed: {reason}")]
     SolverFailed {

@@ -32,6 +32,7 @@
 //! ```
 
 pub mod actuation;
+pub mod control;
 pub mod distance;
 pub mod error;
 pub mod field;

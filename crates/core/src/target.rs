@@ -88,7 +88,7 @@ impl<const D: usize> Target<D> {
 }
 
 /// Serde support for `[f64; D]` with const `D` (serde derives only small fixed sizes).
-mod serde_array {
+pub(crate) mod serde_array {
     use serde::de::Error;
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 

@@ -201,6 +201,7 @@ fn policies_return_unit_vectors_and_respect_a_discrete_actuator() {
                 robots: RobotModel::default(),
                 arrival: Arrival::Absorb,
                 factors: &[],
+                deadline: None,
             };
             let u = swarmsteer_core::steer::snap(p.direction(&ctx), allowed);
             let n = u[0].hypot(u[1]);
@@ -250,6 +251,7 @@ fn mean_shift_follows_the_weighted_majority_within_its_window() {
         robots: RobotModel::default(),
         arrival: Arrival::Absorb,
         factors: &[],
+        deadline: None,
     };
     let u = ms.direction(&ctx);
     assert!(u[0] < -0.99, "{u:?}");
@@ -330,6 +332,7 @@ fn the_escort_rule_takes_over_after_the_patience_runs_out() {
             robots: RobotModel::default(),
             arrival: Arrival::Absorb,
             factors: &[],
+            deadline: None,
         };
         assert_eq!(
             p.direction(&ctx),
@@ -349,6 +352,7 @@ fn the_escort_rule_takes_over_after_the_patience_runs_out() {
         robots: RobotModel::default(),
         arrival: Arrival::Absorb,
         factors: &[],
+        deadline: None,
     };
     assert_eq!(
         p.direction(&ctx),

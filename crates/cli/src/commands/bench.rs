@@ -9,6 +9,39 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if args.sizes.iter().any(|&s| s < 16) {
         bail!("--sizes: every grid side must be at least 16");
     }
+    if args.control {
+        if args.control_robots == 0 || args.control_steps == 0 {
+            bail!("--control-robots and --control-steps must be at least 1");
+        }
+        if !(args.control_budget_ms.is_finite() && args.control_budget_ms >= 0.0) {
+            bail!("--control-budget-ms must be a finite number ≥ 0");
+        }
+        use swarmsteer_core::motion::Motion;
+        let mut rows = Vec::new();
+        for name in &args.gather_maps {
+            for (policy, motion) in [("critical", Motion::Slide), ("gather", Motion::Grid)] {
+                let row = crate::bench::control(
+                    name,
+                    policy,
+                    motion,
+                    args.control_robots,
+                    args.control_steps,
+                    args.control_budget_ms,
+                )?;
+                eprint!(
+                    "{}",
+                    crate::bench::control_table(std::slice::from_ref(&row))
+                );
+                rows.push(row);
+            }
+        }
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&rows)?);
+        } else {
+            print!("{}", crate::bench::control_table(&rows));
+        }
+        return Ok(());
+    }
     if args.gather {
         if args.gather_robots == 0 || args.gather_steps == 0 {
             bail!("--gather-robots and --gather-steps must be at least 1");

@@ -2,16 +2,21 @@
 //!
 //! One JSON object per line in: `{"positions": [[x, y], ...]}`, optionally with
 //! `"target": [x, y]` (moves the target; the field is re-solved on the prepared map).
-//! One JSON object per line out, flushed: `{"step": n, "angle_rad": a, "ux": u, "uy": v}`.
-//! A malformed line gets `{"error": "..."}` and the loop goes on; end of input ends it.
+//! Exactly one JSON object per line out, flushed:
+//! `{"step": n, "angle_rad": a, "ux": u, "uy": v, "source": ..., "ignored": k,
+//! "arrived": m, "replanned": b}`, or `{"line": n, "error": "..."}` for a line that
+//! cannot be used (malformed, blank, not UTF-8, too long); the loop goes on, and end
+//! of input ends it. The steering itself is [`swarmsteer_core::control::Controller`].
 
-use std::io::{BufRead, Write};
+use std::io::{BufRead, ErrorKind, Write};
+use std::time::Duration;
 
 use anyhow::Result;
 use serde::Deserialize;
+use swarmsteer_core::control::{Answer, Controller};
 use swarmsteer_core::sim::{Arrival, SimParams};
-use swarmsteer_core::steer::{Agent, PolicySpec, snap};
-use swarmsteer_core::{Field, FieldSolver, Target};
+use swarmsteer_core::steer::PolicySpec;
+use swarmsteer_core::{FieldSolver, Target};
 
 use crate::cli::{ArrivalArg, ControlArgs};
 use crate::commands::field::{params, read_map};
@@ -24,152 +29,272 @@ struct Request {
     target: Option<[f64; 2]>,
 }
 
-/// The controller state between lines.
-pub struct Controller {
-    solver: FieldSolver<2>,
-    field: Field<2>,
-    radius: f64,
-    policy: Box<dyn swarmsteer_core::steer::Policy<2>>,
-    sim: SimParams,
-    allowed: Vec<[f64; 2]>,
-    initial: Vec<f64>,
-    previous: Option<[f64; 2]>,
-    step: usize,
+/// Prepare the map, the first field and the policy.
+pub fn controller(args: &ControlArgs) -> Result<Controller<2>> {
+    let grid = read_map(&args.map, &args.field.map_args)?;
+    let solver = FieldSolver::new(grid, params(&args.field))?;
+    let target = Target {
+        position: args.field.target.0,
+        radius: args.field.target_radius,
+    };
+    let motion = args.motion.motion();
+    let spec = match args.policy.as_deref() {
+        Some(name) => PolicySpec::from_name(name)?,
+        None => PolicySpec::default_for(motion),
+    };
+    let sim = SimParams {
+        speed: args.speed,
+        arrival: match args.arrival {
+            ArrivalArg::Absorb => Arrival::Absorb,
+            ArrivalArg::Continue => Arrival::Continue,
+        },
+        directions: args.directions,
+        seed: args.seed,
+        motion,
+        ..SimParams::default()
+    };
+    sim.validate()?;
+    let budget = (args.budget_ms > 0.0).then(|| Duration::from_secs_f64(args.budget_ms / 1e3));
+    Controller::new(solver, target, spec.build::<2>()?, sim, budget)
+        .map_err(|e| anyhow::anyhow!("map '{}': {e}", args.map.display()))
 }
 
-impl Controller {
-    /// Prepare the map and the first field.
-    pub fn new(args: &ControlArgs) -> Result<Self> {
-        let grid = read_map(&args.map, &args.field.map_args)?;
-        let fp = params(&args.field);
-        let solver = FieldSolver::new(grid, fp)?;
-        let target = Target {
-            position: args.field.target.0,
-            radius: args.field.target_radius,
-        };
-        let field = solver
-            .solve(&target)
-            .map_err(|e| anyhow::anyhow!("map '{}': {e}", args.map.display()))?;
-        let motion = args.motion.motion();
-        let spec = match args.policy.as_deref() {
-            Some(name) => PolicySpec::from_name(name)?,
-            None => PolicySpec::default_for(motion),
-        };
-        let policy = spec.build::<2>()?;
-        let sim = SimParams {
-            speed: args.speed,
-            arrival: match args.arrival {
-                ArrivalArg::Absorb => Arrival::Absorb,
-                ArrivalArg::Continue => Arrival::Continue,
-            },
-            directions: args.directions,
-            seed: args.seed,
-            motion,
-            ..SimParams::default()
-        };
-        sim.validate()?;
-        let allowed = sim.allowed();
-        Ok(Self {
-            solver,
-            field,
-            radius: args.field.target_radius,
-            policy,
-            sim,
-            allowed,
-            initial: Vec::new(),
-            previous: None,
-            step: 0,
-        })
+/// The answer to one line of input.
+pub fn answer(c: &mut Controller<2>, line: &[u8]) -> Result<serde_json::Value> {
+    let text = std::str::from_utf8(line)
+        .map_err(|e| anyhow::anyhow!("the line is not valid UTF-8 ({e})"))?;
+    if text.trim().is_empty() {
+        anyhow::bail!("the line is blank: expected {{\"positions\": [[x, y], ...]}}");
     }
+    let req: Request = serde_json::from_str(text)?;
+    let Answer {
+        step,
+        direction: [ux, uy],
+        source,
+        ignored,
+        arrived,
+        replanned,
+    } = c.answer(&req.positions, req.target)?;
+    Ok(serde_json::json!({
+        "step": step,
+        "angle_rad": uy.atan2(ux),
+        "ux": ux,
+        "uy": uy,
+        "source": source,
+        "ignored": ignored,
+        "arrived": arrived,
+        "replanned": replanned,
+    }))
+}
 
-    /// Answer one input line.
-    pub fn answer(&mut self, line: &str) -> serde_json::Value {
-        match self.try_answer(line) {
-            Ok(v) => v,
-            Err(e) => serde_json::json!({ "error": e.to_string() }),
-        }
-    }
+/// One line of input, at most `limit` bytes.
+enum Line {
+    /// The line's bytes (without the end of line) are in the buffer.
+    Read,
+    /// The line was longer than the limit: its length, skipped.
+    TooLong(usize),
+    /// End of input.
+    End,
+}
 
-    fn try_answer(&mut self, line: &str) -> Result<serde_json::Value> {
-        let req: Request = serde_json::from_str(line)?;
-        if let Some(t) = req.target {
-            let target = Target {
-                position: t,
-                radius: self.radius,
-            };
-            self.field = self.solver.solve(&target)?;
-            self.initial.clear();
+/// Read one line into `buf`, skipping (not storing) lines longer than `limit`.
+fn read_line(input: &mut impl BufRead, buf: &mut Vec<u8>, limit: usize) -> std::io::Result<Line> {
+    buf.clear();
+    let (mut len, mut any) = (0, false);
+    loop {
+        let chunk = match input.fill_buf() {
+            Ok(c) => c,
+            Err(e) if e.kind() == ErrorKind::Interrupted => continue,
+            Err(e) => return Err(e),
+        };
+        if chunk.is_empty() {
+            break;
         }
-        if req
-            .positions
-            .iter()
-            .any(|p| !p[0].is_finite() || !p[1].is_finite())
-        {
-            anyhow::bail!("positions must be finite numbers");
+        any = true;
+        let (part, done) = match chunk.iter().position(|&b| b == b'\n') {
+            Some(i) => (&chunk[..i], Some(i + 1)),
+            None => (chunk, None),
+        };
+        len += part.len();
+        if len <= limit {
+            buf.extend_from_slice(part);
         }
-        if self.initial.len() != req.positions.len() {
-            self.initial = req
-                .positions
-                .iter()
-                .map(|&p| self.field.distance_at_point(p).unwrap_or(f64::INFINITY))
-                .collect();
+        let used = done.unwrap_or(part.len());
+        input.consume(used);
+        if done.is_some() {
+            break;
         }
-        let grid = self.field.grid();
-        let agents: Vec<Agent<2>> = req
-            .positions
-            .iter()
-            .enumerate()
-            .filter_map(|(i, &p)| {
-                let remaining = self.field.distance_at_point(p)?;
-                if self.sim.arrival == Arrival::Absorb && self.field.has_arrived(p) {
-                    return None;
-                }
-                Some(Agent {
-                    index: i,
-                    position: p,
-                    desired: self.field.sample(p, self.sim.sampling).unwrap_or([0.0; 2]),
-                    remaining,
-                    initial: self.initial[i],
-                    on_boundary: grid.nearest_node(p).is_some_and(|c| grid.is_boundary(c)),
-                })
-            })
-            .collect();
-        let ctx = self.sim.context(
-            &self.field,
-            &agents,
-            self.step,
-            self.previous,
-            &self.allowed,
-            &[],
-        );
-        let u = snap(self.policy.direction(&ctx), &self.allowed);
-        if u != [0.0; 2] {
-            self.previous = Some(u);
-        }
-        let out = serde_json::json!({
-            "step": self.step,
-            "angle_rad": u[1].atan2(u[0]),
-            "ux": u[0],
-            "uy": u[1],
-        });
-        self.step += 1;
-        Ok(out)
     }
+    if buf.last() == Some(&b'\r') {
+        buf.pop();
+    }
+    Ok(match (any, len > limit) {
+        (false, _) => Line::End,
+        (true, true) => Line::TooLong(len),
+        (true, false) => Line::Read,
+    })
+}
+
+/// Answer every line of `input` on `output` until the end of input (or until
+/// `output` is closed).
+pub fn serve(
+    c: &mut Controller<2>,
+    input: &mut impl BufRead,
+    output: &mut impl Write,
+    limit: usize,
+) -> Result<()> {
+    let mut buf = Vec::new();
+    for number in 1.. {
+        let v = match read_line(input, &mut buf, limit)? {
+            Line::End => return Ok(()),
+            Line::TooLong(len) => serde_json::json!({
+                "line": number,
+                "error": format!("the line is {len} bytes long, more than the limit of {limit} (--max-line-mib)"),
+            }),
+            Line::Read => answer(c, &buf).unwrap_or_else(
+                |e| serde_json::json!({ "line": number, "error": format!("{e:#}") }),
+            ),
+        };
+        let written = writeln!(output, "{v}").and_then(|()| output.flush());
+        match written {
+            Err(e) if e.kind() == ErrorKind::BrokenPipe => return Ok(()),
+            other => other?,
+        }
+    }
+    Ok(())
 }
 
 /// Run the loop on stdin/stdout.
 pub fn run(args: &ControlArgs) -> Result<()> {
-    let mut c = Controller::new(args)?;
-    let stdin = std::io::stdin();
-    let mut stdout = std::io::stdout().lock();
-    for line in stdin.lock().lines() {
-        let line = line?;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let v = c.answer(&line);
-        writeln!(stdout, "{v}")?;
-        stdout.flush()?;
+    let mut c = controller(args)?;
+    let limit = usize::try_from(args.max_line_mib << 20).unwrap_or(usize::MAX);
+    serve(
+        &mut c,
+        &mut std::io::stdin().lock(),
+        &mut std::io::stdout().lock(),
+        limit,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use std::io::Cursor;
+
+    use swarmsteer_core::{FieldParams, Pde, maps};
+
+    use super::*;
+
+    /// A controller on the generated 100² vessel tree, and robots spread over it.
+    fn vessel(budget: Option<Duration>) -> (Controller<2>, Vec<[f64; 2]>) {
+        let m = maps::vessel(100, 1).unwrap();
+        let robots = m.robots_uniform(50, 1, m.target_radius);
+        let target = Target {
+            position: m.target,
+            radius: m.target_radius,
+        };
+        let params = FieldParams {
+            pde: Pde::Harmonic,
+            ..FieldParams::default()
+        };
+        let solver = FieldSolver::new(m.canvas.into_grid(), params).unwrap();
+        let policy = PolicySpec::from_name("critical").unwrap().build().unwrap();
+        let c = Controller::new(solver, target, policy, SimParams::default(), budget).unwrap();
+        (c, robots)
     }
-    Ok(())
+
+    fn positions_line(robots: &[[f64; 2]]) -> String {
+        serde_json::json!({ "positions": robots }).to_string()
+    }
+
+    fn answers(output: &[u8]) -> Vec<serde_json::Value> {
+        std::str::from_utf8(output)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn every_line_gets_exactly_one_answer() {
+        let (mut c, robots) = vessel(None);
+        let valid = positions_line(&robots);
+        let mut input = Vec::new();
+        input.extend_from_slice(format!("{valid}\n\n   \nnot json\n").as_bytes());
+        input.extend_from_slice(b"{\"positions\": [[1, \xff]]}\n");
+        input.extend_from_slice(format!("{}\r\n", "x".repeat(5000)).as_bytes());
+        input.extend_from_slice(valid.as_bytes()); // no end of line
+        let mut out = Vec::new();
+        serve(&mut c, &mut Cursor::new(input), &mut out, 4096).unwrap();
+        let a = answers(&out);
+        assert_eq!(a.len(), 7, "{a:?}");
+        assert_eq!(a[0]["step"], 0);
+        assert_eq!(a[0]["source"], "policy");
+        for (i, needle) in [
+            (1, "blank"),
+            (2, "blank"),
+            (3, "expected"),
+            (4, "UTF-8"),
+            (5, "more than the limit of 4096"),
+        ] {
+            assert_eq!(a[i]["line"], i + 1, "{}", a[i]);
+            let e = a[i]["error"].as_str().unwrap();
+            assert!(e.contains(needle), "line {}: {e}", i + 1);
+        }
+        assert_eq!(a[6]["step"], 1, "the loop went on: {}", a[6]);
+    }
+
+    #[test]
+    fn ten_thousand_bad_lines_among_good_ones_are_all_answered() {
+        let (mut c, robots) = vessel(Some(Duration::from_millis(20)));
+        let valid = positions_line(&robots);
+        let bad = [
+            "",
+            "{",
+            "[]",
+            "{\"positions\": 3}",
+            "{\"positions\": [[1]]}",
+            "{\"positions\": [[1, 2]], \"extra\": 1}",
+            "{\"positions\": [[1e400, 2]]}",
+            "{\"positions\": [], \"target\": [0, 0]}",
+            "\u{feff}null",
+            "{\"positions\": [[\"a\", 2]]}",
+        ];
+        let mut input = String::new();
+        let mut valid_lines = 0;
+        for i in 0..10_000 {
+            input.push_str(bad[i % bad.len()]);
+            input.push('\n');
+            if i % 50 == 49 {
+                input.push_str(&valid);
+                input.push('\n');
+                valid_lines += 1;
+            }
+        }
+        let mut out = Vec::new();
+        serve(&mut c, &mut Cursor::new(input), &mut out, 1 << 20).unwrap();
+        let a = answers(&out);
+        assert_eq!(a.len(), 10_000 + valid_lines);
+        let steps: Vec<u64> = a.iter().filter_map(|v| v["step"].as_u64()).collect();
+        assert_eq!(steps, (0..valid_lines as u64).collect::<Vec<_>>());
+        assert_eq!(a.iter().filter(|v| v["error"].is_string()).count(), 10_000);
+    }
+
+    /// A writer whose reader has gone.
+    struct Closed;
+
+    impl Write for Closed {
+        fn write(&mut self, _: &[u8]) -> std::io::Result<usize> {
+            Err(std::io::Error::from(ErrorKind::BrokenPipe))
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_closed_output_ends_the_loop_quietly() {
+        let (mut c, robots) = vessel(None);
+        let input = format!("{}\n", positions_line(&robots)).repeat(3);
+        assert!(serve(&mut c, &mut Cursor::new(input), &mut Closed, 1 << 20).is_ok());
+    }
 }

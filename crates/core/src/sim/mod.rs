@@ -196,6 +196,7 @@ impl SimParams {
             robots: self.robots,
             arrival: self.arrival,
             factors,
+            deadline: None,
         }
     }
 

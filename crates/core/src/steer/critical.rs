@@ -264,6 +264,11 @@ impl<const D: usize> Policy<D> for Critical<D> {
         "critical"
     }
 
+    fn replan(&mut self) {
+        self.held = None;
+        self.escort_next = false;
+    }
+
     fn direction(&mut self, ctx: &StepContext<'_, D>) -> [f64; D] {
         let agents = ctx.agents;
         if agents.is_empty() {

@@ -179,4 +179,7 @@ impl<const D: usize> Policy<D> for Lookahead {
         self.held = Some((u.to_vec(), ctx.step));
         u
     }
+    fn replan(&mut self) {
+        self.held = None;
+    }
 }

@@ -88,6 +88,10 @@ pub struct StepContext<'a, const D: usize> {
     pub arrival: Arrival,
     /// Each robot's speed factor, by robot index (empty: all 1).
     pub factors: &'a [f64],
+    /// When the answer is due (a closed loop with a time budget): a policy that
+    /// searches should stop by then and answer with the best it has found. `None`
+    /// (simulations): take the time the search needs, so runs repeat exactly.
+    pub deadline: Option<std::time::Instant>,
 }
 
 impl<'a, const D: usize> StepContext<'a, D> {
@@ -103,6 +107,12 @@ impl<'a, const D: usize> StepContext<'a, D> {
         }
     }
 
+    /// Whether the deadline has passed.
+    pub fn overdue(&self) -> bool {
+        self.deadline
+            .is_some_and(|d| std::time::Instant::now() >= d)
+    }
+
     /// The speed factor of robot `index`.
     pub fn factor(&self, index: usize) -> f64 {
         self.factors.get(index).copied().unwrap_or(1.0)
@@ -115,6 +125,9 @@ pub trait Policy<const D: usize>: Send {
     fn name(&self) -> &'static str;
     /// The common direction for this step (a unit vector, or zero to stay).
     fn direction(&mut self, ctx: &StepContext<'_, D>) -> [f64; D];
+    /// The swarm is not where the last directions should have taken it (a closed loop
+    /// observed otherwise): drop any plan being held and decide afresh next time.
+    fn replan(&mut self) {}
 }
 
 /// A policy chosen by name, with its parameters: the `[policy]` section of a

@@ -122,6 +122,10 @@ impl<const D: usize, T: Decider<D>> Policy<D> for CellPolicy<D, T> {
         self.name
     }
 
+    fn replan(&mut self) {
+        self.predicted = None;
+    }
+
     fn direction(&mut self, ctx: &StepContext<'_, D>) -> [f64; D] {
         let (world, fresh) = self.cache.get(ctx);
         let occ = occupied_of(world, ctx);

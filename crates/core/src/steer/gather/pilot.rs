@@ -16,6 +16,7 @@
 //! length to beat.
 
 use std::collections::{HashSet, VecDeque};
+use std::time::Instant;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -129,6 +130,7 @@ fn escort_rollout<const D: usize>(
     start: &[u32],
     cap: usize,
     stamps: &mut Stamps,
+    deadline: Option<Instant>,
 ) -> Option<Vec<u8>> {
     let mut cells = start.to_vec();
     let mut next = Vec::with_capacity(cells.len());
@@ -149,6 +151,9 @@ fn escort_rollout<const D: usize>(
         // The farthest cell still needs `far_steps` moves: cut as soon as the cap
         // cannot be met.
         if moves.len() + far_steps as usize > cap {
+            return None;
+        }
+        if moves.len() % 256 == 255 && deadline.is_some_and(|d| Instant::now() >= d) {
             return None;
         }
         let l = leader.filter(|&l| !world.in_target(l)).unwrap_or(far);
@@ -174,6 +179,8 @@ pub struct Gather<const D: usize> {
     /// The best complete sequence known from the predicted state.
     kept: VecDeque<u8>,
     predicted: Option<Occupied>,
+    /// The state the last move was chosen for, and that move.
+    last: Option<(Occupied, u8)>,
     /// Moves of the chosen prefix still to make before the next search.
     committed: usize,
 }
@@ -209,6 +216,7 @@ impl<const D: usize> Gather<D> {
             cache: WorldCache::default(),
             kept: VecDeque::new(),
             predicted: None,
+            last: None,
             committed: 0,
         })
     }
@@ -300,7 +308,13 @@ impl<const D: usize> Gather<D> {
     /// A complete sequence from `occ`: the shorter of the escort and DSP rollouts.
     fn initial(world: &CellWorld<D>, occ: &Occupied) -> VecDeque<u8> {
         let cap = 64 * world.cells().max(64);
-        let escort = escort_rollout(world, &occ.cells, cap, &mut Stamps::new(world.cells()));
+        let escort = escort_rollout(
+            world,
+            &occ.cells,
+            cap,
+            &mut Stamps::new(world.cells()),
+            None,
+        );
         let cap = escort.as_ref().map_or(cap, |e| e.len());
         let dsp = roll_out(&mut DspDecider::default(), world, occ, cap);
         match (escort, dsp) {
@@ -311,8 +325,9 @@ impl<const D: usize> Gather<D> {
         }
     }
 
-    /// Replace the kept sequence by a shorter one through a candidate prefix, if any.
-    fn improve(&mut self, world: &CellWorld<D>, occ: &Occupied) {
+    /// Replace the kept sequence by a shorter one through a candidate prefix, if any;
+    /// candidates not scored by `deadline` are left out.
+    fn improve(&mut self, world: &CellWorld<D>, occ: &Occupied, deadline: Option<Instant>) {
         let best = self.kept.len();
         let cands = prefixes(world, occ, &self.params);
         let totals: Vec<Option<(Vec<u8>, usize)>> = cands
@@ -321,10 +336,11 @@ impl<const D: usize> Gather<D> {
                 || Stamps::new(world.cells()),
                 |stamps, c| {
                     let used = c.moves.len();
-                    if used >= best {
+                    if used >= best || deadline.is_some_and(|d| Instant::now() >= d) {
                         return None;
                     }
-                    let rest = escort_rollout(world, &c.state.cells, best - used - 1, stamps)?;
+                    let rest =
+                        escort_rollout(world, &c.state.cells, best - used - 1, stamps, deadline)?;
                     let mut all = c.moves.clone();
                     all.extend(rest);
                     Some((all, used))
@@ -348,6 +364,10 @@ impl<const D: usize> Policy<D> for Gather<D> {
         "gather"
     }
 
+    fn replan(&mut self) {
+        self.predicted = None;
+    }
+
     fn direction(&mut self, ctx: &StepContext<'_, D>) -> [f64; D] {
         let mut cache = std::mem::take(&mut self.cache);
         let (world, fresh) = cache.get(ctx);
@@ -356,25 +376,26 @@ impl<const D: usize> Policy<D> for Gather<D> {
             self.predicted = Some(occ);
             [0.0; D]
         } else {
+            if let Some((from, m)) = self.last.take() {
+                if from == occ && self.predicted.as_ref() != Some(&occ) {
+                    // The last move was not made (a closed loop held the swarm while
+                    // this was planning): the sequence from here still holds.
+                    self.kept.push_front(m);
+                    self.predicted = Some(occ.clone());
+                }
+            }
             if fresh || self.kept.is_empty() || self.predicted.as_ref() != Some(&occ) {
                 self.kept = Self::initial(world, &occ);
                 self.committed = 0;
             }
             if self.committed == 0 {
-                self.improve(world, &occ);
+                self.improve(world, &occ, ctx.deadline);
             }
             self.committed = self.committed.saturating_sub(1);
-            if std::env::var("DBG").is_ok() {
-                eprintln!(
-                    "dbg k {} lb {} kept {}",
-                    occ.len(),
-                    world.lower_bound(&occ),
-                    self.kept.len()
-                );
-            }
             match self.kept.pop_front() {
                 Some(m) => {
                     self.predicted = Some(world.step(&occ, m as usize));
+                    self.last = Some((occ.clone(), m));
                     world.direction(m as usize)
                 }
                 None => {
