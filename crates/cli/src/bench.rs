@@ -385,11 +385,18 @@ pub struct GatherRow {
     pub robots: usize,
     /// Motion model.
     pub motion: &'static str,
+    /// Where the robots start: `uniform` or `tips`.
+    pub start: &'static str,
+    /// Noise σ, px per step.
+    pub noise: f64,
     /// Policy.
     pub policy: String,
-    /// Steps until every robot was inside the target at once (null: not within the
-    /// step limit).
+    /// Steps until every robot was inside the target at once (grid motion, arrival
+    /// `continue`) or had arrived (slide motion, `absorb`); null: not within the step
+    /// limit.
     pub steps_to_all_in_target: Option<usize>,
+    /// Share of the robots in the target at the end.
+    pub reached: f64,
     /// The lower bound on those steps.
     pub lower_bound: usize,
     /// Their ratio.
@@ -420,19 +427,32 @@ pub fn gather_map(name: &str) -> anyhow::Result<swarmsteer_core::maps::Generated
     })
 }
 
-/// Gather `robots` robots spread uniformly over benchmark map `name` with `policy`
-/// under grid motion (8 directions, arrival `continue`).
-pub fn gather(
-    name: &str,
-    policy: &str,
-    robots: usize,
-    max_steps: usize,
-) -> anyhow::Result<GatherRow> {
+/// How a gathering run is set up.
+#[derive(Debug, Clone, Copy)]
+pub struct GatherSetting {
+    /// Grid world (8 directions, arrival `continue`) or slide motion (`absorb`).
+    pub motion: swarmsteer_core::motion::Motion,
+    /// Robots at the tips (dead ends) instead of uniform over the free pixels.
+    pub tips: bool,
+    /// Robots.
+    pub robots: usize,
+    /// Noise σ (slide motion only).
+    pub noise: f64,
+    /// Step limit.
+    pub max_steps: usize,
+}
+
+/// Gather the robots of `setting` on benchmark map `name` with `policy`.
+pub fn gather(name: &str, policy: &str, setting: &GatherSetting) -> anyhow::Result<GatherRow> {
     use swarmsteer_core::motion::Motion;
     use swarmsteer_core::sim::{Arrival, Driver, SimParams, Swarm, simulate};
     use swarmsteer_core::steer::PolicySpec;
     let map = gather_map(name)?;
-    let start = map.robots_uniform(robots, 1, map.target_radius);
+    let start = if setting.tips {
+        map.robots_at_tips(setting.robots, 1)
+    } else {
+        map.robots_uniform(setting.robots, 1, map.target_radius)
+    };
     let target = Target {
         position: map.target,
         radius: map.target_radius,
@@ -443,9 +463,13 @@ pub fn gather(
     let mut p = PolicySpec::from_name(policy)?.build::<2>()?;
     let mut swarm = Swarm::new(&field, start)?;
     let params = SimParams {
-        motion: Motion::Grid,
-        arrival: Arrival::Continue,
-        max_steps,
+        motion: setting.motion,
+        arrival: match setting.motion {
+            Motion::Grid => Arrival::Continue,
+            Motion::Slide => Arrival::Absorb,
+        },
+        noise: setting.noise,
+        max_steps: setting.max_steps,
         ..SimParams::default()
     };
     let out = simulate(
@@ -459,10 +483,13 @@ pub fn gather(
     Ok(GatherRow {
         map: name.to_string(),
         free,
-        robots,
-        motion: "grid",
+        robots: setting.robots,
+        motion: setting.motion.name(),
+        start: if setting.tips { "tips" } else { "uniform" },
+        noise: setting.noise,
         policy: policy.to_string(),
         steps_to_all_in_target: all,
+        reached: out.in_target_final.max(out.reached) as f64 / out.agents.max(1) as f64,
         lower_bound: out.lower_bound,
         ratio: all.map(|s| s as f64 / out.lower_bound.max(1) as f64),
         per_step_ms: 1000.0 * out.wall_time_s / out.steps.len().max(1) as f64,
@@ -474,13 +501,16 @@ pub fn gather(
 pub fn gather_line(r: &GatherRow) -> String {
     let opt = |v: Option<usize>| v.map_or("never".to_string(), |s| s.to_string());
     format!(
-        "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.1} |",
+        "| {} | {} | {} | {} | {} | {} | {} | {} | {:.1} % | {} | {} | {:.2} | {:.1} |",
         r.map,
         r.free,
         r.robots,
         r.motion,
+        r.start,
+        r.noise,
         r.policy,
         opt(r.steps_to_all_in_target),
+        100.0 * r.reached,
         r.lower_bound,
         r.ratio.map_or("–".to_string(), |x| format!("{x:.2}×")),
         r.per_step_ms,
@@ -491,7 +521,7 @@ pub fn gather_line(r: &GatherRow) -> String {
 /// The gathering rows as a Markdown table.
 pub fn gather_table(rows: &[GatherRow]) -> String {
     let mut s = String::from(
-        "| map | free px | robots | motion | policy | steps to all in target | lower bound | ratio | ms/step | worst step ms |\n|---|---:|---:|---|---|---:|---:|---:|---:|---:|\n",
+        "| map | free px | robots | motion | start | noise | policy | steps to all in target | in target | lower bound | ratio | ms/step | worst step ms |\n|---|---:|---:|---|---|---:|---|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in rows {
         s.push_str(&gather_line(r));

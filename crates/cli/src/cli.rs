@@ -640,6 +640,16 @@ pub struct BenchArgs {
     /// Gathering: step limit of a run.
     #[arg(long, default_value_t = 30_000, value_name = "N")]
     pub gather_steps: usize,
+    /// Gathering: the motion model (grid: 8 directions, arrival `continue`; slide:
+    /// arrival `absorb`).
+    #[arg(long, value_enum, default_value_t = MotionArg::Grid)]
+    pub gather_motion: MotionArg,
+    /// Gathering: where the robots start.
+    #[arg(long, value_enum, default_value_t = RobotsArg::Uniform)]
+    pub gather_start: RobotsArg,
+    /// Gathering: noise σ, px per step (slide motion only).
+    #[arg(long, default_value_t = 0.0, value_name = "SIGMA")]
+    pub gather_noise: f64,
     /// Instead: the closed loop's answer times. On each map of --gather-maps,
     /// --control-robots robots uniform over it are steered for --control-steps
     /// observations by `critical` (slide motion) and `gather` (grid motion) under the

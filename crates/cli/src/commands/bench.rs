@@ -46,11 +46,24 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         if args.gather_robots == 0 || args.gather_steps == 0 {
             bail!("--gather-robots and --gather-steps must be at least 1");
         }
+        if !(args.gather_noise.is_finite() && args.gather_noise >= 0.0) {
+            bail!("--gather-noise must be a finite number ≥ 0");
+        }
+        let motion = args.gather_motion.motion();
+        if motion == swarmsteer_core::motion::Motion::Grid && args.gather_noise != 0.0 {
+            bail!("--gather-noise: the grid world has no noise (use --gather-motion slide)");
+        }
+        let setting = crate::bench::GatherSetting {
+            motion,
+            tips: args.gather_start == crate::cli::RobotsArg::Tips,
+            robots: args.gather_robots,
+            noise: args.gather_noise,
+            max_steps: args.gather_steps,
+        };
         let mut rows = Vec::new();
         for name in &args.gather_maps {
             for policy in &args.gather_policies {
-                let row =
-                    crate::bench::gather(name, policy, args.gather_robots, args.gather_steps)?;
+                let row = crate::bench::gather(name, policy, &setting)?;
                 eprintln!("{}", crate::bench::gather_line(&row));
                 rows.push(row);
             }

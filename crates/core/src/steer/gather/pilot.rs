@@ -3,7 +3,9 @@
 //! The policy keeps the best complete move sequence it knows from the current state
 //! (every robot in the target at its end). At each step it tries candidate
 //! *prefixes* — runs of one move (which press the swarm against walls, where robots
-//! merge) and runs of two moves — and scores each by the **true length** of prefix
+//! merge), runs of two moves, the first steps of the way home of the farthest cells,
+//! and merges (each of the farthest cells moved towards the occupied cell nearest to
+//! it) — and scores each by the **true length** of prefix
 //! plus a cheap complete rollout from where the prefix leaves the swarm. The kept
 //! sequence is replaced only when a candidate is strictly shorter, so the length
 //! still to go falls by at least one every step: it cannot cycle, and it is never
@@ -13,7 +15,9 @@
 //! target along its shortest path until it is in the target, then the next farthest)
 //! and, to make the first sequence complete on any connected map, DSP. Merged robots
 //! are one cell, identical states are scored once, and rollouts are cut at the
-//! length to beat.
+//! length to beat. A search that finds nothing shorter is followed by a pause of up
+//! to `pause_limit` steps before the next (doubling while searches keep failing),
+//! and in a closed loop with a time budget the search stops at the deadline.
 
 use std::collections::{HashSet, VecDeque};
 use std::time::Instant;
@@ -44,6 +48,11 @@ pub struct GatherParams {
     /// `L / commit_divisor` moves are made without searching again (larger: more
     /// searches, slower and usually shorter).
     pub commit_divisor: usize,
+    /// After `n` searches in a row that found nothing shorter, the next search is
+    /// `min(2ⁿ⁻¹, pause_limit)` steps later (0: search at every step). The kept
+    /// sequence is followed meanwhile, so pausing costs only chances, not
+    /// completeness.
+    pub pause_limit: usize,
 }
 
 impl Default for GatherParams {
@@ -54,6 +63,7 @@ impl Default for GatherParams {
             leaders: 6,
             escort_lengths: vec![8, 32],
             commit_divisor: 4,
+            pause_limit: 4,
         }
     }
 }
@@ -181,8 +191,10 @@ pub struct Gather<const D: usize> {
     predicted: Option<Occupied>,
     /// The state the last move was chosen for, and that move.
     last: Option<(Occupied, u8)>,
-    /// Moves of the chosen prefix still to make before the next search.
+    /// Moves still to make before the next search (the chosen prefix's, or a pause).
     committed: usize,
+    /// Searches in a row that found nothing shorter.
+    failures: u32,
 }
 
 impl<const D: usize> Gather<D> {
@@ -218,6 +230,7 @@ impl<const D: usize> Gather<D> {
             predicted: None,
             last: None,
             committed: 0,
+            failures: 0,
         })
     }
 }
@@ -267,6 +280,36 @@ fn prefixes<const D: usize>(
         let (mut l, mut s, mut moves) = (lead, occ.clone(), Vec::new());
         for len in 1..=escort_longest {
             let Some(m) = walk_home(world, l) else { break };
+            l = world.next(l, m);
+            s = world.step(&s, m);
+            moves.push(m as u8);
+            if params.escort_lengths.contains(&len) && seen.insert(s.clone()) {
+                out.push(Prefix {
+                    moves: moves.clone(),
+                    state: s.clone(),
+                });
+            }
+        }
+    }
+    // Merges: each of the farthest cells moved towards the occupied cell nearest to
+    // it (along the shortest path to where that cell is now).
+    for &a in far.iter().take(params.leaders) {
+        let from_a = world.steps_to(&[a]);
+        let Some(b) = occ
+            .cells
+            .iter()
+            .copied()
+            .filter(|&c| c != a && from_a[c as usize] != crate::motion::cells::NONE)
+            .min_by_key(|&c| (from_a[c as usize], c))
+        else {
+            continue;
+        };
+        let to_b = world.steps_to(&[b]);
+        let (mut l, mut s, mut moves) = (a, occ.clone(), Vec::new());
+        for len in 1..=escort_longest {
+            let Some(m) = world.downhill(l, &to_b) else {
+                break;
+            };
             l = world.next(l, m);
             s = world.step(&s, m);
             moves.push(m as u8);
@@ -355,6 +398,11 @@ impl<const D: usize> Gather<D> {
         if let Some((s, used)) = shortest {
             self.kept = s.into();
             self.committed = used / self.params.commit_divisor;
+            self.failures = 0;
+        } else {
+            self.failures = self.failures.saturating_add(1);
+            let pause = 1usize << (self.failures - 1).min(20);
+            self.committed = pause.min(self.params.pause_limit);
         }
     }
 }
@@ -387,6 +435,7 @@ impl<const D: usize> Policy<D> for Gather<D> {
             if fresh || self.kept.is_empty() || self.predicted.as_ref() != Some(&occ) {
                 self.kept = Self::initial(world, &occ);
                 self.committed = 0;
+                self.failures = 0;
             }
             if self.committed == 0 {
                 self.improve(world, &occ, ctx.deadline);
