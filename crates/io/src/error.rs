@@ -21,6 +21,26 @@ pub enum IoError {
         source: std::io::Error,
     },
 
+    /// A folder was given where a file was expected.
+    #[error("{what} '{}' is a folder, not a file", path.display())]
+    IsFolder {
+        /// What kind of file it was meant to be ("map", "scenario", ...).
+        what: &'static str,
+        /// The folder.
+        path: PathBuf,
+    },
+
+    /// A plan file (`step,angle_rad,ux,uy`) is malformed.
+    #[error("plan '{}'{}: {reason}", path.display(), line.map_or(String::new(), |l| format!(" line {l}")))]
+    Plan {
+        /// The plan file.
+        path: PathBuf,
+        /// 1-based line of the error, if it concerns one line.
+        line: Option<usize>,
+        /// What is wrong.
+        reason: String,
+    },
+
     /// The file exists but is not an image in a supported format (PNG, BMP, PGM/PPM, TIFF)
     /// or a CSV map.
     #[error(

@@ -8,6 +8,9 @@
 //! * [`load_scenario`] / [`parse_scenario`] read a scenario file (JSON interchange format
 //!   or TOML) into a validated [`Scenario`]; the formats are documented in [`scenario`].
 //!
+//! * [`read_plan`] / [`write_plan`] read and write plans (`plan.csv`), [`write_coils`]
+//!   the coil file; [`write_atomic`] writes any file whole or not at all.
+//!
 //! All fallible functions return [`IoError`], whose messages name the file involved.
 //!
 //! ```
@@ -22,18 +25,24 @@
 //! # Ok::<(), swarmsteer_io::IoError>(())
 //! ```
 
+mod atomic;
 mod error;
 mod map;
 mod npy;
+pub mod plan;
 mod render;
 pub mod scenario;
 
+pub use atomic::write_atomic;
 pub use error::IoError;
 /// The image types of the rendering API (`RgbImage`), re-exported so callers need no
 /// direct dependency on `image`.
 pub use image::RgbImage;
-pub use map::{LoadOptions, MapImage, load_map, parse_csv_map, save_map_png};
+pub use map::{LoadOptions, MapImage, load_map, map_size, parse_csv_map, save_map_png};
 pub use npy::{read_npy_f64, write_npy_f64};
+pub use plan::{
+    COILS_HEADER, CoilRow, PLAN_HEADER, parse_plan, read_plan, write_coils, write_plan,
+};
 pub use render::{
     ACTIVE_COLOUR, ARRIVED_COLOUR, AnimationOptions, BACKGROUND_COLOURS, COLORBAR_WIDTH, FieldView,
     LEFT_COLOUR, OBSTACLE_COLOUR, ROBOT_OUTLINE_COLOUR, RenderOptions, RobotMark, SERIES_COLOURS,

@@ -71,6 +71,12 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<MapImage, IoError> {
         path: path.to_path_buf(),
         source,
     };
+    if path.is_dir() {
+        return Err(IoError::IsFolder {
+            what: "map",
+            path: path.to_path_buf(),
+        });
+    }
     if is_csv {
         let text = std::fs::read_to_string(path).map_err(read_err)?;
         return parse_csv_map(&text, &path.display().to_string(), opts);
@@ -110,11 +116,50 @@ pub fn load_map(path: &Path, opts: &LoadOptions) -> Result<MapImage, IoError> {
     })
 }
 
+/// The size `(width, height)` of the map image at `path`, read from its header without
+/// decoding it; `None` for CSV maps (whose size is only known once parsed) and for
+/// files whose header gives no size.
+///
+/// # Errors
+/// [`IoError::Read`] or [`IoError::IsFolder`] when the file cannot be opened.
+pub fn map_size(path: &Path) -> Result<Option<(usize, usize)>, IoError> {
+    let read_err = |source| IoError::Read {
+        what: "map",
+        path: path.to_path_buf(),
+        source,
+    };
+    if path.is_dir() {
+        return Err(IoError::IsFolder {
+            what: "map",
+            path: path.to_path_buf(),
+        });
+    }
+    if path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
+    {
+        return Ok(None);
+    }
+    let reader = ImageReader::open(path)
+        .map_err(read_err)?
+        .with_guessed_format()
+        .map_err(read_err)?;
+    if reader.format().is_none() {
+        return Ok(None);
+    }
+    Ok(reader
+        .into_dimensions()
+        .ok()
+        .map(|(w, h)| (w as usize, h as usize)))
+}
+
 /// Saves `map` as an 8-bit grey PNG: free cells white (255), obstacles black (0), so
 /// that [`load_map`] with the default options reads it back unchanged.
 ///
 /// # Errors
-/// [`IoError::Encode`] naming `path` when the file cannot be written;
+/// [`IoError::Write`] naming `path` when the file cannot be written (it is written
+/// whole or not at all);
 /// [`IoError::EmptyMap`] when the map has no cells or its mask does not match its size.
 pub fn save_map_png(path: &Path, map: &MapImage) -> Result<(), IoError> {
     let (w, h) = (map.width, map.height);
@@ -131,11 +176,12 @@ pub fn save_map_png(path: &Path, map: &MapImage) -> Result<(), IoError> {
     };
     let pixels = map.free.iter().map(|&f| if f { 255 } else { 0 }).collect();
     let img = image::GrayImage::from_raw(w32, h32, pixels).ok_or_else(empty)?;
-    img.save_with_format(path, image::ImageFormat::Png)
-        .map_err(|source| IoError::Encode {
-            path: path.to_path_buf(),
-            source,
-        })
+    crate::write_atomic(path, |w| {
+        use image::ImageEncoder as _;
+        image::codecs::png::PngEncoder::new(w)
+            .write_image(img.as_raw(), w32, h32, image::ExtendedColorType::L8)
+            .map_err(std::io::Error::other)
+    })
 }
 
 /// Parses a CSV map: rows of `0`/`1` separated by commas, semicolons or whitespace.
@@ -153,6 +199,8 @@ pub fn parse_csv_map(
     let mut width = 0;
     let mut height = 0;
     let mut first_line = 0;
+    // A byte-order mark (as some spreadsheet programs write) is not a cell.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     for (line_idx, line) in text.lines().enumerate() {
         let line_no = line_idx + 1;
         let trimmed = line.trim();
@@ -424,6 +472,16 @@ mod tests {
         )
         .unwrap();
         assert_eq!(inv.free, m.free.iter().map(|f| !f).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn csv_byte_order_mark_and_folders() {
+        let map = parse_csv_map("\u{feff}1,0\n0,1\n", "bom.csv", &LoadOptions::default()).unwrap();
+        assert_eq!(map.free, [true, false, false, true]);
+        let dir = tempfile::tempdir().unwrap();
+        let e = load_map(dir.path(), &LoadOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("is a folder"), "{e}");
+        assert!(map_size(dir.path()).is_err());
     }
 
     #[test]

@@ -5,7 +5,7 @@
 //! data starts at a multiple of 64 bytes, as NumPy itself does.
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read, Write};
+use std::io::{BufReader, Read};
 use std::path::Path;
 
 use crate::IoError;
@@ -61,18 +61,14 @@ pub fn write_npy_f64(path: &Path, shape: &[usize], data: &[f64]) -> Result<(), I
             found: data.len(),
         });
     }
-    let write_err = |source| IoError::Write {
-        path: path.to_path_buf(),
-        source,
-    };
-    let file = File::create(path).map_err(write_err)?;
-    let mut w = BufWriter::new(file);
-    w.write_all(&header_bytes(shape)).map_err(write_err)?;
-    for v in data {
-        w.write_all(&v.to_le_bytes()).map_err(write_err)?;
-    }
-    w.flush().map_err(write_err)?;
-    Ok(())
+    let header = header_bytes(shape);
+    crate::write_atomic(path, |w| {
+        w.write_all(&header)?;
+        for v in data {
+            w.write_all(&v.to_le_bytes())?;
+        }
+        Ok(())
+    })
 }
 
 /// Reads a `.npy` file of `<f8` values in C order (NPY versions 1.0, 2.0 and 3.0).

@@ -309,12 +309,19 @@ fn draw_colour_bar(img: &mut RgbImage, x_start: u32) {
 }
 
 /// Saves `img` as a PNG file.
+/// The file is written whole or not at all (see [`write_atomic`](crate::write_atomic)).
 pub fn save_png(path: &Path, img: &RgbImage) -> Result<(), IoError> {
-    img.save_with_format(path, image::ImageFormat::Png)
-        .map_err(|source| IoError::Encode {
-            path: path.to_path_buf(),
-            source,
-        })
+    use image::ImageEncoder as _;
+    crate::write_atomic(path, |w| {
+        image::codecs::png::PngEncoder::new(w)
+            .write_image(
+                img.as_raw(),
+                img.width(),
+                img.height(),
+                image::ExtendedColorType::Rgb8,
+            )
+            .map_err(std::io::Error::other)
+    })
 }
 
 #[cfg(test)]

@@ -292,12 +292,24 @@ const SPAWN_KEYS: [&str; 4] = ["points", "regions", "count", "seed"];
 /// that its map file exists.
 pub fn load_scenario(path: &Path) -> Result<Scenario, IoError> {
     let format = ScenarioFormat::from_path(path)?;
+    if path.is_dir() {
+        return Err(IoError::IsFolder {
+            what: "scenario",
+            path: path.to_path_buf(),
+        });
+    }
     let text = std::fs::read_to_string(path).map_err(|source| IoError::Read {
         what: "scenario",
         path: path.to_path_buf(),
         source,
     })?;
     let scenario = parse_scenario(&text, format, path)?;
+    if scenario.map.is_dir() {
+        return Err(IoError::IsFolder {
+            what: "map",
+            path: scenario.map,
+        });
+    }
     if !scenario.map.is_file() {
         return Err(IoError::ScenarioMapMissing {
             path: path.to_path_buf(),
@@ -319,6 +331,8 @@ pub fn parse_scenario(
     source: &Path,
 ) -> Result<Scenario, IoError> {
     let cx = Cx { path: source };
+    // A byte-order mark (as some editors write) is not part of the document.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let root = match format {
         ScenarioFormat::Json => values::parse_json(text, &cx)?,
         ScenarioFormat::Toml => values::parse_toml(text, &cx)?,

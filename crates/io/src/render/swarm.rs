@@ -7,8 +7,6 @@
 //! with unchanged pixels transparent, so files stay small and encoding fast.
 
 use std::collections::HashMap;
-use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use image::RgbImage;
@@ -253,67 +251,62 @@ pub fn write_swarm_gif(
     let chosen = subsample_indices(frames.len(), opts.max_frames);
     let overlay = Overlay::new(&canvas, frames, &chosen);
 
-    let write_err = |source: std::io::Error| IoError::Write {
-        path: path.to_path_buf(),
-        source,
+    let gif_err = |e: gif::EncodingError| match e {
+        gif::EncodingError::Io(e) => e,
+        other => std::io::Error::other(other),
     };
-    let gif_err = |e: gif::EncodingError| {
-        write_err(match e {
-            gif::EncodingError::Io(e) => e,
-            other => std::io::Error::other(other),
-        })
-    };
-    let file = File::create(path).map_err(write_err)?;
-    let mut encoder = gif::Encoder::new(BufWriter::new(file), ow as u16, oh as u16, &flat_palette)
-        .map_err(gif_err)?;
-    encoder.set_repeat(gif::Repeat::Infinite).map_err(gif_err)?;
+    // Written whole or not at all.
+    crate::write_atomic(path, |w| {
+        let mut encoder =
+            gif::Encoder::new(w, ow as u16, oh as u16, &flat_palette).map_err(gif_err)?;
+        encoder.set_repeat(gif::Repeat::Infinite).map_err(gif_err)?;
 
-    let mut prev: Vec<u8> = Vec::new();
-    let mut cur = bg_idx.clone();
-    let mut sub = Vec::new();
-    for (n, &k) in chosen.iter().enumerate() {
-        let frame = &frames[k];
-        cur.copy_from_slice(&bg_idx);
-        canvas.draw_robots(&mut cur, frame, radius, to_out);
-        overlay.draw(&mut cur, &canvas, frame);
-        let delay = if n + 1 == chosen.len() {
-            opts.frame_delay_cs.max(FINAL_HOLD_CS)
-        } else {
-            opts.frame_delay_cs
-        };
-        let mut gif_frame = gif::Frame {
-            delay,
-            dispose: gif::DisposalMethod::Keep,
-            width: ow as u16,
-            height: oh as u16,
-            ..gif::Frame::default()
-        };
-        if prev.is_empty() {
-            gif_frame.buffer = std::borrow::Cow::Borrowed(&cur);
-            encoder.write_frame(&gif_frame).map_err(gif_err)?;
-            prev = cur.clone();
-            continue;
-        }
-        let [x0, y0, x1, y1] = changed_box(&prev, &cur, canvas.width).unwrap_or([0, 0, 0, 0]);
-        sub.clear();
-        for y in y0..=y1 {
-            let row = y * canvas.width;
-            for x in x0..=x1 {
-                let (p, c) = (prev[row + x], cur[row + x]);
-                sub.push(if p == c { IDX_TRANSPARENT } else { c });
+        let mut prev: Vec<u8> = Vec::new();
+        let mut cur = bg_idx.clone();
+        let mut sub = Vec::new();
+        for (n, &k) in chosen.iter().enumerate() {
+            let frame = &frames[k];
+            cur.copy_from_slice(&bg_idx);
+            canvas.draw_robots(&mut cur, frame, radius, to_out);
+            overlay.draw(&mut cur, &canvas, frame);
+            let delay = if n + 1 == chosen.len() {
+                opts.frame_delay_cs.max(FINAL_HOLD_CS)
+            } else {
+                opts.frame_delay_cs
+            };
+            let mut gif_frame = gif::Frame {
+                delay,
+                dispose: gif::DisposalMethod::Keep,
+                width: ow as u16,
+                height: oh as u16,
+                ..gif::Frame::default()
+            };
+            if prev.is_empty() {
+                gif_frame.buffer = std::borrow::Cow::Borrowed(&cur);
+                encoder.write_frame(&gif_frame).map_err(gif_err)?;
+                prev = cur.clone();
+                continue;
             }
+            let [x0, y0, x1, y1] = changed_box(&prev, &cur, canvas.width).unwrap_or([0, 0, 0, 0]);
+            sub.clear();
+            for y in y0..=y1 {
+                let row = y * canvas.width;
+                for x in x0..=x1 {
+                    let (p, c) = (prev[row + x], cur[row + x]);
+                    sub.push(if p == c { IDX_TRANSPARENT } else { c });
+                }
+            }
+            gif_frame.left = x0 as u16;
+            gif_frame.top = y0 as u16;
+            gif_frame.width = (x1 - x0 + 1) as u16;
+            gif_frame.height = (y1 - y0 + 1) as u16;
+            gif_frame.transparent = Some(IDX_TRANSPARENT);
+            gif_frame.buffer = std::borrow::Cow::Borrowed(&sub);
+            encoder.write_frame(&gif_frame).map_err(gif_err)?;
+            std::mem::swap(&mut prev, &mut cur);
         }
-        gif_frame.left = x0 as u16;
-        gif_frame.top = y0 as u16;
-        gif_frame.width = (x1 - x0 + 1) as u16;
-        gif_frame.height = (y1 - y0 + 1) as u16;
-        gif_frame.transparent = Some(IDX_TRANSPARENT);
-        gif_frame.buffer = std::borrow::Cow::Borrowed(&sub);
-        encoder.write_frame(&gif_frame).map_err(gif_err)?;
-        std::mem::swap(&mut prev, &mut cur);
-    }
-    let mut out = encoder.into_inner().map_err(gif_err)?;
-    out.flush().map_err(write_err)
+        encoder.into_inner().map_err(gif_err)?.flush()
+    })
 }
 
 /// Indices of the frames kept out of `n` when at most `max` (at least 2) are written:

@@ -487,3 +487,46 @@ fn arrival_and_directions() {
         );
     }
 }
+
+#[test]
+fn duplicate_json_keys_are_errors_at_any_depth() {
+    let dup = r#"{"map": "m.png", "target": [1, 1], "max_steps": 10, "max_steps": 20,
+        "spawn": {"points": [[1, 1]]}}"#;
+    let e = parse_json(dup).unwrap_err().to_string();
+    assert!(
+        e.contains("duplicate key 'max_steps'") && e.contains("line 1"),
+        "{e}"
+    );
+    let nested = r#"{"map": "m.png", "target": [1, 1], "max_steps": 10,
+        "spawn": {"points": [[1, 1]], "points": [[2, 2]]}}"#;
+    let e = parse_json(nested).unwrap_err().to_string();
+    assert!(
+        e.contains("duplicate key 'points'") && e.contains("line 2"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_byte_order_mark_is_accepted_in_json_and_toml() {
+    let text = format!("\u{feff}{}", json_with(json!({})));
+    assert_eq!(parse_json(&text).unwrap().max_steps, 100);
+    let toml = format!("\u{feff}{TOML_BASE}spawn.points = [[1, 2]]\n");
+    assert_eq!(parse_toml(&toml).unwrap().max_steps, 100);
+}
+
+#[test]
+fn a_folder_as_scenario_or_map_says_it_is_a_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let sub = dir.path().join("maps.json");
+    std::fs::create_dir(&sub).unwrap();
+    let e = load_scenario(&sub).unwrap_err().to_string();
+    assert!(e.contains("is a folder"), "{e}");
+    let s = dir.path().join("s.json");
+    std::fs::write(
+        &s,
+        r#"{"map": ".", "target": [1, 1], "max_steps": 10, "spawn": {"points": [[1, 1]]}}"#,
+    )
+    .unwrap();
+    let e = load_scenario(&s).unwrap_err().to_string();
+    assert!(e.contains("map") && e.contains("is a folder"), "{e}");
+}

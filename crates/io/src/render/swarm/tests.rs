@@ -1,5 +1,6 @@
 use super::*;
 use image::Rgb;
+use std::fs::File;
 
 /// Decodes a GIF and composites its frames (frames only store what changed).
 fn decode(path: &Path) -> (u32, u32, Vec<RgbImage>, Vec<u16>) {
