@@ -109,8 +109,8 @@ pub struct Oscillation {
     pub frequency_hz: f64,
 }
 
-/// Coil calibration: B = C · I, mT per ampere. `Default`: 1 mT/A on every axis, no
-/// current limits.
+/// Coil calibration: B = C · I, mT per ampere. `Default`: 1 mT/A on every axis, 5 A
+/// per axis at most.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Calibration {
@@ -119,7 +119,8 @@ pub struct Calibration {
     /// Or the full matrix C, mT/A (rows = field axes, columns = coil currents;
     /// excludes `mt_per_a`).
     pub matrix: Option<[[f64; 3]; 3]>,
-    /// Largest current magnitude per axis, A (none: unlimited).
+    /// Largest current magnitude per axis, A (default 5 A; `None` only from code:
+    /// unlimited).
     pub current_limit_a: Option<PerAxis>,
 }
 
@@ -128,10 +129,20 @@ impl Default for Calibration {
         Self {
             mt_per_a: PerAxis::Same(1.0),
             matrix: None,
-            current_limit_a: None,
+            current_limit_a: Some(PerAxis::Same(DEFAULT_CURRENT_LIMIT_A)),
         }
     }
 }
+
+/// The default current limit per coil axis, A.
+pub const DEFAULT_CURRENT_LIMIT_A: f64 = 5.0;
+
+/// The largest condition number accepted for the calibration matrix C: beyond it a
+/// small error in C becomes a large error in the currents.
+pub const MAX_CALIBRATION_CONDITION: f64 = 1e6;
+
+/// Bytes held per coil sample while a plan is turned into coil commands.
+pub const BYTES_PER_SAMPLE: u64 = std::mem::size_of::<CoilSample>() as u64;
 
 /// How long a step lasts. Exactly one of `step_s` and `robot_speed_um_s` may be given;
 /// with neither, the scenario's `dt` is used.
@@ -221,6 +232,10 @@ pub struct ActuatorParams {
     pub calibration: Calibration,
     /// Step duration and sampling.
     pub time: Timing,
+    /// Largest angle, degrees, by which a step's quantised field may point away from
+    /// the plan's direction; a step beyond it (e.g. a field rounded to zero) is an
+    /// error naming it.
+    pub max_angle_error_deg: f64,
 }
 
 impl Default for ActuatorParams {
@@ -233,6 +248,7 @@ impl Default for ActuatorParams {
             oscillation: None,
             calibration: Calibration::default(),
             time: Timing::default(),
+            max_angle_error_deg: 10.0,
         }
     }
 }
@@ -298,6 +314,34 @@ impl Actuator {
             non_negative("resolution_mt", r)?;
         }
         let mapping = params.mapping.matrix()?;
+        // The image plane must map onto a plane of coil fields: two independent
+        // columns, or some plan directions would give no field at all.
+        let (c0, c1) = (
+            [0, 1, 2].map(|r| mapping[r][0]),
+            [0, 1, 2].map(|r| mapping[r][1]),
+        );
+        let n0 = c0.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let n1 = c1.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let sine = if n0 > 0.0 && n1 > 0.0 {
+            angle_between(c0, c1).sin()
+        } else {
+            0.0
+        };
+        if sine.abs() < 1e-6 {
+            return Err(CoreError::Actuator(
+                "mapping: the image x and y axes map to parallel or zero coil fields, so some \
+                 directions would produce no field"
+                    .into(),
+            ));
+        }
+        let angle_limit = params.max_angle_error_deg;
+        if !(angle_limit.is_finite() && angle_limit > 0.0 && angle_limit <= 180.0) {
+            return Err(CoreError::InvalidParameter {
+                name: "max_angle_error_deg",
+                value: angle_limit,
+                reason: "must be an angle in degrees, greater than 0 and at most 180",
+            });
+        }
         let calibration = match params.calibration.matrix {
             Some(m) => {
                 if params.calibration.mt_per_a != PerAxis::Same(1.0) {
@@ -318,6 +362,14 @@ impl Actuator {
         let inverse_calibration = invert(calibration).ok_or_else(|| {
             CoreError::Actuator("calibration.matrix is singular or not finite".into())
         })?;
+        let condition = norm_inf(&calibration) * norm_inf(&inverse_calibration);
+        if !(condition <= MAX_CALIBRATION_CONDITION) {
+            return Err(CoreError::Actuator(format!(
+                "calibration.matrix is badly conditioned (condition number {condition:.3e}, \
+                 at most {MAX_CALIBRATION_CONDITION:e}): small errors in it would give large \
+                 currents"
+            )));
+        }
         let current_limit = match params.calibration.current_limit_a {
             None => None,
             Some(l) => {
@@ -373,6 +425,19 @@ impl Actuator {
         self.step_s
     }
 
+    /// Rows written per plan step.
+    pub fn samples_per_step(&self) -> usize {
+        self.samples_per_step
+    }
+
+    /// Bytes [`Actuator::plan`] holds for a plan of `steps` steps (its samples), to be
+    /// checked with [`check_memory`](crate::error::check_memory) before planning.
+    pub fn estimated_bytes(&self, steps: usize) -> u64 {
+        (steps as u64)
+            .saturating_mul(self.samples_per_step as u64)
+            .saturating_mul(BYTES_PER_SAMPLE)
+    }
+
     /// The exact (unquantised) transport field for the unit image direction `u`, mT.
     pub fn transport<const D: usize>(&self, u: [f64; D]) -> [f64; 3] {
         let mut image = [0.0; 3];
@@ -416,15 +481,35 @@ impl Actuator {
     /// ```
     pub fn plan<const D: usize>(&self, plan: &[[f64; D]]) -> Result<CoilPlan, CoreError> {
         let m = self.samples_per_step;
-        let mut samples = Vec::with_capacity(plan.len() * m);
+        let mut samples = Vec::with_capacity(plan.len().saturating_mul(m).min(1 << 20));
         let (mut err_max, mut err_sum, mut err_n) = (0.0f64, 0.0, 0usize);
         let out_of_plane = [self.mapping[0][2], self.mapping[1][2], self.mapping[2][2]];
         for (step, u) in plan.iter().enumerate() {
             let exact = self.transport(*u);
             let norm = exact.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if norm > 0.0 {
+            let asked = u.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if asked > 0.0 {
                 let q = self.quantise(exact);
-                let e = angle_between(exact, q).to_degrees();
+                let qn = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let e = if norm > 0.0 && qn > 0.0 {
+                    angle_between(exact, q).to_degrees()
+                } else {
+                    180.0
+                };
+                if qn == 0.0 || e > self.params.max_angle_error_deg {
+                    return Err(CoreError::Actuator(format!(
+                        "step {step}: the field for direction ({:.4}, {:.4}) is {} \
+                         (max_angle_error_deg = {}); check the mapping and resolution_mt",
+                        u[0],
+                        u.get(1).copied().unwrap_or(0.0),
+                        if qn == 0.0 {
+                            "zero after quantisation".to_string()
+                        } else {
+                            format!("{e:.2}° off")
+                        },
+                        self.params.max_angle_error_deg
+                    )));
+                }
                 err_max = err_max.max(e);
                 err_sum += e;
                 err_n += 1;
@@ -508,6 +593,13 @@ fn angle_between(a: [f64; 3], b: [f64; 3]) -> f64 {
     } else {
         c.atan2(d)
     }
+}
+
+/// The maximum absolute row sum of a 3×3 matrix.
+fn norm_inf(m: &[[f64; 3]; 3]) -> f64 {
+    m.iter()
+        .map(|r| r.iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max)
 }
 
 /// Inverse of a 3×3 matrix (adjugate over determinant); `None` when singular.
@@ -708,6 +800,108 @@ mod tests {
         assert_eq!(c.samples[16].step, 1);
         assert!((c.samples[16].t_s - 0.5).abs() < 1e-12);
         assert_eq!(c.samples[16].b_mt[0], -3.0);
+    }
+
+    #[test]
+    fn the_default_current_limit_is_five_amperes() {
+        let a = actuator(ActuatorParams {
+            amplitude_mt: 6.0,
+            max_mt: 10.0,
+            ..ActuatorParams::default()
+        });
+        let e = a.plan(&[[1.0, 0.0]]).unwrap_err();
+        assert!(
+            matches!(e, CoreError::ActuatorLimit { quantity: "current", limit, .. } if limit == 5.0),
+            "{e}"
+        );
+        assert!(e.to_string().contains("exceeds the limit 5 A"), "{e}");
+        // 3 mT at 1 mT/A is 3 A: within the default limit.
+        assert!(
+            actuator(ActuatorParams::default())
+                .plan(&[[1.0, 0.0]])
+                .is_ok()
+        );
+    }
+
+    #[test]
+    fn singular_and_badly_conditioned_calibrations_are_refused() {
+        let with = |m| ActuatorParams {
+            calibration: Calibration {
+                matrix: Some(m),
+                ..Calibration::default()
+            },
+            ..ActuatorParams::default()
+        };
+        let singular = [[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+        let e = Actuator::new(&with(singular), TimeContext::default()).unwrap_err();
+        assert!(e.to_string().contains("singular"), "{e}");
+        let ill = [[1.0, 1.0, 0.0], [1.0, 1.0 + 1e-9, 0.0], [0.0, 0.0, 1.0]];
+        let e = Actuator::new(&with(ill), TimeContext::default()).unwrap_err();
+        assert!(e.to_string().contains("badly conditioned"), "{e}");
+        let fine = [[1.0, 0.2, 0.0], [0.1, 0.9, 0.0], [0.0, 0.0, 1.0]];
+        assert!(Actuator::new(&with(fine), TimeContext::default()).is_ok());
+    }
+
+    #[test]
+    fn a_field_that_does_not_point_where_the_plan_says_is_an_error() {
+        let zero = ActuatorParams {
+            mapping: AxisMapping {
+                matrix: Some([[0.0; 3]; 3]),
+                ..AxisMapping::default()
+            },
+            ..ActuatorParams::default()
+        };
+        let e = Actuator::new(&zero, TimeContext::default()).unwrap_err();
+        assert!(e.to_string().contains("no field"), "{e}");
+        // 3 mT rounded to 100 mT steps is no field at all.
+        let coarse = actuator(ActuatorParams {
+            resolution_mt: PerAxis::Same(100.0),
+            ..ActuatorParams::default()
+        });
+        let e = coarse.plan(&[[1.0, 0.0]]).unwrap_err().to_string();
+        assert!(
+            e.contains("step 0") && e.contains("zero after quantisation"),
+            "{e}"
+        );
+        // 1 mT steps turn a 3 mT field at 10° by more than 5°.
+        let rough = actuator(ActuatorParams {
+            resolution_mt: PerAxis::Same(1.0),
+            max_angle_error_deg: 5.0,
+            ..ActuatorParams::default()
+        });
+        let a = 10f64.to_radians();
+        let e = rough
+            .plan(&[[1.0, 0.0], [a.cos(), a.sin()]])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("step 1") && e.contains("off"), "{e}");
+        // A zero direction (no field) is fine.
+        assert!(
+            actuator(ActuatorParams::default())
+                .plan(&[[0.0, 0.0]])
+                .is_ok()
+        );
+    }
+
+    #[test]
+    fn the_memory_of_a_plan_is_known_before_planning() {
+        let a = Actuator::new(
+            &ActuatorParams {
+                oscillation: Some(Oscillation {
+                    amplitude_mt: 1.0,
+                    frequency_hz: 1e5,
+                }),
+                ..ActuatorParams::default()
+            },
+            TimeContext::default(),
+        )
+        .unwrap();
+        assert_eq!(a.samples_per_step(), 1_600_000);
+        let bytes = a.estimated_bytes(4000);
+        assert_eq!(bytes, 4000 * 1_600_000 * BYTES_PER_SAMPLE);
+        assert!(
+            crate::error::check_memory(|| "the coil plan".into(), bytes, 8_000_000_000).is_err()
+        );
     }
 
     #[test]

@@ -60,9 +60,7 @@ pub enum CoreError {
         reason: &'static str,
     },
     /// No policy has this name.
-    #[error(
-        "unknown policy '{name}' (known: critical, shepherd, mean-shift, lookahead, average, farthest)"
-    )]
+    #[error("unknown policy '{name}' (known: {})", crate::steer::PolicySpec::NAMES.join(", "))]
     UnknownPolicy {
         /// The name given.
         name: String,
@@ -121,6 +119,20 @@ pub enum CoreError {
     /// The actuator configuration cannot be used.
     #[error("actuator: {0}")]
     Actuator(String),
+    /// A request would need more memory than the limit allows.
+    #[error(
+        "{what} needs about {} of memory, more than the limit of {}",
+        human_bytes(*needed),
+        human_bytes(*limit)
+    )]
+    TooLarge {
+        /// What was asked for, with its size ("a 20000×20000 map", ...).
+        what: String,
+        /// Estimated bytes.
+        needed: u64,
+        /// The limit, bytes.
+        limit: u64,
+    },
     /// A linear solver failed.
     #[error("the {solver} solver failed: {reason}")]
     SolverFailed {
@@ -154,5 +166,40 @@ pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64, CoreError>
             value,
             reason: "must be a finite number > 0",
         })
+    }
+}
+
+/// `bytes` as "1.5 GB" (powers of 1000) for messages.
+pub fn human_bytes(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b >= 1e9 {
+        format!("{:.1} GB", b / 1e9)
+    } else if b >= 1e6 {
+        format!("{:.1} MB", b / 1e6)
+    } else {
+        format!("{:.1} kB", b / 1e3)
+    }
+}
+
+/// The default memory limit of [`check_memory`]'s callers: 8 GB.
+pub const DEFAULT_MEMORY_LIMIT: u64 = 8_000_000_000;
+
+/// Refuse a request estimated at `needed` bytes when it exceeds `limit`.
+///
+/// # Errors
+/// [`CoreError::TooLarge`] naming `what`, the estimate and the limit.
+pub fn check_memory(
+    what: impl FnOnce() -> String,
+    needed: u64,
+    limit: u64,
+) -> Result<(), CoreError> {
+    if needed > limit {
+        Err(CoreError::TooLarge {
+            what: what(),
+            needed,
+            limit,
+        })
+    } else {
+        Ok(())
     }
 }

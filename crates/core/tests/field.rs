@@ -389,3 +389,37 @@ fn geodesic_distance_bounds_the_straight_line() {
         }
     }
 }
+
+#[test]
+fn an_unreachable_tolerance_is_reported_and_one_or_more_is_refused() {
+    let m = disks();
+    let grid = m.canvas.clone().into_grid();
+    let target = Target::point(m.target);
+    let tight = FieldParams {
+        tolerance: Some(1e-30),
+        ..FieldParams::default()
+    };
+    let field = FieldSolver::new(grid.clone(), tight)
+        .unwrap()
+        .solve(&target)
+        .unwrap();
+    assert!(
+        !field.stats().converged,
+        "1e-30 is below rounding: {:?}",
+        field.stats()
+    );
+    assert_eq!(field.stats().tolerance, 1e-30);
+    let usual = FieldSolver::new(grid.clone(), FieldParams::default())
+        .unwrap()
+        .solve(&target)
+        .unwrap();
+    assert!(usual.stats().converged);
+    for t in [1.0, 2.0, 0.0, -1e-3] {
+        let p = FieldParams {
+            tolerance: Some(t),
+            ..FieldParams::default()
+        };
+        let e = FieldSolver::new(grid.clone(), p).err().expect("refused");
+        assert!(e.to_string().contains("tolerance"), "{e}");
+    }
+}

@@ -85,6 +85,12 @@ pub struct FieldStats {
     pub solver: &'static str,
     /// Grid levels of the multigrid hierarchy (1 for a direct solve).
     pub levels: usize,
+    /// The relative residual the iterative solver aimed at.
+    pub tolerance: f64,
+    /// Whether it was reached (a direct solve always counts as reached). A solve
+    /// that stops at the iteration limit between the tolerance and 10⁻⁶ is kept, but
+    /// callers should say so; beyond 10⁻⁶ it is an error.
+    pub converged: bool,
     /// Stage timings.
     pub timings: Timings,
 }
@@ -232,6 +238,8 @@ impl<const D: usize> FieldSolver<D> {
             iterations: solved.iterations,
             solver: solved.solver,
             levels: solved.levels,
+            tolerance: self.params.effective_tolerance(),
+            converged: solved.converged,
             timings: Timings {
                 prepare_s: self.prepare_s,
                 distance_s: (t1 - t0).as_secs_f64(),
@@ -295,7 +303,7 @@ impl<const D: usize> FieldSolver<D> {
         let mut x: Vec<f64> = (0..layout.len)
             .map(|i| if fine.mask[i] { x0(i) } else { 0.0 })
             .collect();
-        let (iterations, solver, levels) = match &self.hierarchy {
+        let (iterations, solver, levels, converged) = match &self.hierarchy {
             Some(h) => {
                 let tol = self.params.effective_tolerance();
                 let c = h.pcg(&fine, &b, &mut x, tol, self.params.max_iterations);
@@ -308,11 +316,11 @@ impl<const D: usize> FieldSolver<D> {
                         ),
                     });
                 }
-                (c.iterations, "multigrid", h.levels())
+                (c.iterations, "multigrid", h.levels(), c.residual <= tol)
             }
             None => {
                 DirectSolver::new(&fine)?.solve(&b, &mut x);
-                (0, "direct", 1)
+                (0, "direct", 1, true)
             }
         };
         let mut r = vec![0.0; layout.len];
@@ -333,6 +341,7 @@ impl<const D: usize> FieldSolver<D> {
             iterations,
             solver,
             levels,
+            converged,
         })
     }
 }
@@ -359,6 +368,7 @@ struct Solved {
     iterations: usize,
     solver: &'static str,
     levels: usize,
+    converged: bool,
 }
 
 impl Solved {

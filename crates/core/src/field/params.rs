@@ -53,7 +53,9 @@ pub struct FieldParams {
     pub boundary: Boundary,
     /// Linear solver.
     pub solver: SolverKind,
-    /// Relative residual ‖b − A x‖ / ‖b‖ at which the iterative solver stops.
+    /// Relative residual ‖b − A x‖ / ‖b‖ at which the iterative solver stops
+    /// (0 < tolerance < 1; [`FieldStats::converged`](crate::FieldStats) says whether
+    /// it was reached).
     /// `None` (default) picks the value at which φ agrees with the exact discrete
     /// solution to about 1e-8 relative: 1e-9 for the harmonic, 1e-10 for the
     /// biharmonic operator (whose conditioning is the square of the harmonic one's).
@@ -98,6 +100,13 @@ impl FieldParams {
     pub fn validate(&self) -> Result<(), CoreError> {
         if let Some(t) = self.tolerance {
             positive("tolerance", t)?;
+            if t >= 1.0 {
+                return Err(CoreError::InvalidParameter {
+                    name: "tolerance",
+                    value: t,
+                    reason: "a relative residual must be below 1 (at 1 the solver does nothing)",
+                });
+            }
         }
         if self.max_iterations == 0 {
             return Err(CoreError::InvalidParameter {

@@ -45,6 +45,14 @@ pub enum RobotState {
     Stuck,
 }
 
+/// The most evenly spaced actuator directions [`SimParams::directions`] may ask for
+/// (0.1° apart): the policies weigh every allowed direction each step.
+pub const MAX_DIRECTIONS: usize = 3600;
+
+/// Bytes a simulation holds per robot (positions, states, speed factors, the
+/// policies' per-robot data), for memory estimates before a swarm is made.
+pub const BYTES_PER_ROBOT: u64 = 160;
+
 /// Simulation settings; `Default`: speed 1 px/step, no noise, absorb, 4000 steps.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -108,6 +116,13 @@ impl SimParams {
                     name: "directions",
                     value: n as f64,
                     reason: "the actuator needs at least 2 directions",
+                });
+            }
+            if n > MAX_DIRECTIONS {
+                return Err(CoreError::InvalidParameter {
+                    name: "directions",
+                    value: n as f64,
+                    reason: "at most 3600 directions (0.1° apart); leave it out for any direction",
                 });
             }
         }
