@@ -12,12 +12,16 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 #[derive(Debug, Parser)]
 #[command(name = "swarmsteer", version, about, long_about = None, propagate_version = true)]
 #[command(
-    after_help = "Exit status: 0 on success, 1 when the input or a computation fails (the message says what and where), 2 for a malformed command line."
+    after_help = "Exit status: 0 on success (also when stdout is closed early, e.g. by `| head`), 1 when the input or a computation fails (the message says what and where), 2 for a malformed command line (checked before any work)."
 )]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
+    /// Refuse requests estimated to need more memory than this, in GB (maps, robots,
+    /// coil samples; see the README's "Limits and errors").
+    #[arg(long, global = true, value_name = "GB", default_value_t = 8.0, value_parser = parse::memory_gb)]
+    pub max_memory: f64,
 }
 
 /// The subcommands.
@@ -261,12 +265,12 @@ pub struct CoilsArgs {
 pub struct TrialArgs {
     /// Run N seeded trials in parallel and report mean, std and 5th percentile
     /// (trial t uses a seed derived from --seed and t).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = parse::at_least_one)]
     pub trials: Option<usize>,
     /// Robot model preset: ideal or paper-rig [default: the scenario's]. It sets the
     /// robot model and the Brownian noise σ (replacing the scenario's `noise`;
     /// --noise overrides it); the scenario's [robots] keys still apply.
-    #[arg(long, value_name = "NAME")]
+    #[arg(long, value_name = "NAME", value_parser = parse::preset)]
     pub preset: Option<String>,
 }
 
@@ -289,6 +293,16 @@ pub enum MotionArg {
     Grid,
 }
 
+impl ArrivalArg {
+    /// The core's arrival mode.
+    pub fn arrival(self) -> swarmsteer_core::sim::Arrival {
+        match self {
+            Self::Absorb => swarmsteer_core::sim::Arrival::Absorb,
+            Self::Continue => swarmsteer_core::sim::Arrival::Continue,
+        }
+    }
+}
+
 impl MotionArg {
     /// The core's motion model.
     pub fn motion(self) -> swarmsteer_core::motion::Motion {
@@ -303,7 +317,7 @@ impl MotionArg {
 #[derive(Debug, Clone, Args)]
 pub struct SimOverrides {
     /// Gaussian noise σ per step, pixels [default: the scenario's].
-    #[arg(long, value_name = "SIGMA", allow_hyphen_values = true)]
+    #[arg(long, value_name = "SIGMA", allow_hyphen_values = true, value_parser = parse::noise)]
     pub noise: Option<f64>,
     /// Seed of the noise and the policies [default: the scenario's].
     #[arg(long, value_name = "S")]
@@ -311,14 +325,15 @@ pub struct SimOverrides {
     /// Arrival mode [default: the scenario's, else absorb].
     #[arg(long, value_enum)]
     pub arrival: Option<ArrivalArg>,
-    /// The actuator can only produce N evenly spaced directions (angles k·2π/N).
-    #[arg(long, value_name = "N")]
+    /// The actuator can only produce N evenly spaced directions (angles k·2π/N;
+    /// 2–3600).
+    #[arg(long, value_name = "N", value_parser = parse::directions)]
     pub directions: Option<usize>,
     /// Motion model [default: the scenario's, else slide].
     #[arg(long, value_enum)]
     pub motion: Option<MotionArg>,
     /// Step limit [default: the scenario's].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = parse::at_least_one)]
     pub max_steps: Option<usize>,
 }
 
@@ -346,9 +361,10 @@ pub struct RunArgs {
     /// Scenario file (.json interchange format or .toml).
     #[arg(value_name = "SCENARIO")]
     pub scenario: PathBuf,
-    /// Policy: critical, mean-shift, lookahead, shepherd, average, farthest, or all
-    /// [default: the scenario's `[policy]` section, else critical].
-    #[arg(long, value_name = "NAME")]
+    /// Policy: critical, gather, shepherd, mean-shift, lookahead, average, farthest,
+    /// mte, dsp, min-sum, or all [default: the scenario's `[policy]` section, else
+    /// critical (gather under grid motion)].
+    #[arg(long, value_name = "NAME", value_parser = parse::policy_or_all)]
     pub policy: Option<String>,
     /// Outputs.
     #[command(flatten)]
@@ -392,7 +408,8 @@ pub struct FieldOptions {
         long,
         default_value_t = 0.0,
         value_name = "R",
-        allow_hyphen_values = true
+        allow_hyphen_values = true,
+        value_parser = parse::target_radius
     )]
     pub target_radius: f64,
     /// Interior equation.
@@ -405,12 +422,12 @@ pub struct FieldOptions {
     #[arg(long, value_enum, default_value_t = SolverArg::Multigrid)]
     pub solver: SolverArg,
     /// Relative residual at which the iterative solver stops [default: 1e-9
-    /// harmonic, 1e-10 biharmonic].
-    #[arg(long, value_name = "T", allow_hyphen_values = true)]
+    /// harmonic, 1e-10 biharmonic; 0 < T < 1].
+    #[arg(long, value_name = "T", allow_hyphen_values = true, value_parser = parse::tolerance)]
     pub tolerance: Option<f64>,
     /// Remedy for dead ends (not in the paper): limit the angle between the field
     /// and the geodesic descent direction to DEG degrees (0–90; 45 recommended).
-    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true, value_parser = parse::geodesic_guard)]
     pub geodesic_guard: Option<f64>,
     /// How to read the map.
     #[command(flatten)]
@@ -428,16 +445,16 @@ pub struct ControlArgs {
     pub field: FieldOptions,
     /// Policy: critical, gather, mean-shift, lookahead, shepherd, average, farthest,
     /// mte, dsp or min-sum [default: gather under grid motion, else critical].
-    #[arg(long, value_name = "NAME")]
+    #[arg(long, value_name = "NAME", value_parser = parse::policy)]
     pub policy: Option<String>,
     /// Distance the robots move per step, pixels (used by the look-ahead).
-    #[arg(long, default_value_t = 1.0, value_name = "PX")]
+    #[arg(long, default_value_t = 1.0, value_name = "PX", allow_hyphen_values = true, value_parser = parse::positive)]
     pub speed: f64,
     /// Arrival mode: absorbed robots no longer take part.
     #[arg(long, value_enum, default_value_t = ArrivalArg::Absorb)]
     pub arrival: ArrivalArg,
-    /// The actuator can only produce N evenly spaced directions.
-    #[arg(long, value_name = "N")]
+    /// The actuator can only produce N evenly spaced directions (2–3600).
+    #[arg(long, value_name = "N", value_parser = parse::directions)]
     pub directions: Option<usize>,
     /// Motion model of the robots (what the planners predict).
     #[arg(long, value_enum, default_value_t = MotionArg::Slide)]
@@ -509,7 +526,7 @@ pub struct MapArgs {
     #[arg(long)]
     pub invert: bool,
     /// Physical size of one pixel in µm, carried into the reports.
-    #[arg(long, value_name = "UM")]
+    #[arg(long, value_name = "UM", allow_hyphen_values = true, value_parser = parse::positive)]
     pub pixel_size: Option<f64>,
 }
 
@@ -524,7 +541,7 @@ pub struct FieldArgs {
     pub field: FieldOptions,
     /// Also trace streamlines from every N-th pixel (per axis) and report the fraction
     /// that reaches the target.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = parse::at_least_one)]
     pub streamlines: Option<usize>,
     /// Output folder (created if missing).
     #[arg(long, value_name = "DIR")]
@@ -535,11 +552,11 @@ pub struct FieldArgs {
     /// Print a JSON report on stdout.
     #[arg(long)]
     pub json: bool,
-    /// Picture: output pixels per map pixel [default: automatic, 1–4].
-    #[arg(long, value_name = "S")]
+    /// Picture: output pixels per map pixel, 1–16 [default: automatic, 1–4].
+    #[arg(long, value_name = "S", value_parser = clap::value_parser!(u32).range(1..=16))]
     pub scale: Option<u32>,
-    /// Picture: number of isocurves.
-    #[arg(long, default_value_t = 24, value_name = "N")]
+    /// Picture: number of isocurves (0–1000).
+    #[arg(long, default_value_t = 24, value_name = "N", value_parser = parse::isocurves)]
     pub isocurves: usize,
 }
 
@@ -622,4 +639,139 @@ pub struct BenchArgs {
     /// Gathering: step limit of a run.
     #[arg(long, default_value_t = 30_000, value_name = "N")]
     pub gather_steps: usize,
+}
+
+/// Value parsers: a flag's value is checked when the command line is read (exit
+/// status 2, before any work), by the same checks the library applies to the
+/// parameter it sets.
+pub mod parse {
+    use swarmsteer_core::sim::SimParams;
+    use swarmsteer_core::steer::PolicySpec;
+    use swarmsteer_core::{CoreError, FieldParams};
+
+    fn number(s: &str) -> Result<f64, String> {
+        s.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("'{s}' is not a number"))
+    }
+
+    fn checked<T>(v: T, check: Result<(), CoreError>) -> Result<T, String> {
+        check.map(|()| v).map_err(|e| e.to_string())
+    }
+
+    /// A finite number > 0.
+    pub fn positive(s: &str) -> Result<f64, String> {
+        let v = number(s)?;
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(format!("must be a finite number > 0, found {s}"))
+        }
+    }
+
+    /// A memory limit in GB.
+    pub fn memory_gb(s: &str) -> Result<f64, String> {
+        positive(s)
+    }
+
+    /// A whole number ≥ 1.
+    pub fn at_least_one(s: &str) -> Result<usize, String> {
+        match s.trim().parse::<usize>() {
+            Ok(0) => Err("must be at least 1, found 0".into()),
+            Ok(n) => Ok(n),
+            Err(_) => Err(format!("'{s}' is not a whole number ≥ 1")),
+        }
+    }
+
+    /// Isocurves in the field picture, at most [`MAX_ISOCURVES`].
+    pub fn isocurves(s: &str) -> Result<usize, String> {
+        let n: usize = s
+            .trim()
+            .parse()
+            .map_err(|_| format!("'{s}' is not a whole number"))?;
+        if n > MAX_ISOCURVES {
+            return Err(format!("at most {MAX_ISOCURVES} isocurves, found {n}"));
+        }
+        Ok(n)
+    }
+
+    /// The most isocurves a field picture draws (each costs a pass over the map).
+    pub const MAX_ISOCURVES: usize = 1000;
+
+    /// A target radius: finite, ≥ 0.
+    pub fn target_radius(s: &str) -> Result<f64, String> {
+        let v = number(s)?;
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(format!("must be a finite number ≥ 0, found {s}"))
+        }
+    }
+
+    /// A solver tolerance, as [`FieldParams::validate`] accepts it.
+    pub fn tolerance(s: &str) -> Result<f64, String> {
+        let t = number(s)?;
+        let p = FieldParams {
+            tolerance: Some(t),
+            ..FieldParams::default()
+        };
+        checked(t, p.validate())
+    }
+
+    /// A geodesic guard angle, as [`FieldParams::validate`] accepts it.
+    pub fn geodesic_guard(s: &str) -> Result<f64, String> {
+        let g = number(s)?;
+        let p = FieldParams {
+            geodesic_guard_deg: Some(g),
+            ..FieldParams::default()
+        };
+        checked(g, p.validate())
+    }
+
+    /// A noise σ, as [`SimParams::validate`] accepts it.
+    pub fn noise(s: &str) -> Result<f64, String> {
+        let n = number(s)?;
+        let p = SimParams {
+            noise: n,
+            ..SimParams::default()
+        };
+        checked(n, p.validate())
+    }
+
+    /// A number of actuator directions, as [`SimParams::validate`] accepts it.
+    pub fn directions(s: &str) -> Result<usize, String> {
+        let n: usize = s
+            .trim()
+            .parse()
+            .map_err(|_| format!("'{s}' is not a whole number"))?;
+        let p = SimParams {
+            directions: Some(n),
+            ..SimParams::default()
+        };
+        checked(n, p.validate())
+    }
+
+    /// A policy name.
+    pub fn policy(s: &str) -> Result<String, String> {
+        PolicySpec::from_name(s)
+            .map(|_| s.to_string())
+            .map_err(|e| e.to_string())
+    }
+
+    /// A policy name, or `all`.
+    pub fn policy_or_all(s: &str) -> Result<String, String> {
+        if s == "all" {
+            return Ok(s.to_string());
+        }
+        PolicySpec::from_name(s)
+            .map(|_| s.to_string())
+            .map_err(|e| format!("{e}, or all"))
+    }
+
+    /// A robot-model preset name.
+    pub fn preset(s: &str) -> Result<String, String> {
+        swarmsteer_core::sim::Preset::named(s)
+            .map(|_| s.to_string())
+            .map_err(|e| e.to_string())
+    }
 }

@@ -2,6 +2,17 @@
 //! computation) and `swarmsteer-io` (maps, arrays, pictures). Each subcommand lives in
 //! [`commands`]; [`run`] dispatches a parsed command line.
 
+/// `println!` that returns an error instead of panicking when stdout is closed
+/// (see [`output::stdout_line`]); for functions returning `anyhow::Result`.
+macro_rules! outln {
+    () => {
+        $crate::output::stdout_line(format_args!(""))?
+    };
+    ($($arg:tt)*) => {
+        $crate::output::stdout_line(format_args!($($arg)*))?
+    };
+}
+
 pub mod bench;
 pub mod cli;
 pub mod commands;
@@ -11,8 +22,10 @@ pub mod scenario;
 /// Run a parsed command line.
 ///
 /// # Errors
-/// Whatever the subcommand reports; `main` prints the cause chain and exits with 1.
+/// Whatever the subcommand reports; `main` prints the cause chain and exits with 1
+/// (2 for an [`output::UsageError`]), or quietly with 0 when stdout was closed.
 pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
+    output::set_memory_limit((cli.max_memory * 1e9) as u64);
     match cli.command {
         cli::Command::Field(a) => commands::field::run(&a),
         cli::Command::Run(a) => commands::run::run(&a),

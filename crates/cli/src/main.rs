@@ -1,14 +1,18 @@
 //! `swarmsteer`: parse the command line, run, print errors with their causes.
 //!
-//! Exit status: 0 on success, 1 when the input or a computation fails, 2 for a
-//! malformed command line (from clap).
+//! Exit status: 0 on success (also when stdout is closed early), 1 when the input or
+//! a computation fails, 2 for a malformed command line (from clap, or
+//! [`UsageError`](swarmsteer::output::UsageError)).
 
 use clap::Parser;
+use swarmsteer::output::{UsageError, is_broken_pipe};
 
 fn main() -> std::process::ExitCode {
     let cli = swarmsteer::cli::Cli::parse();
     match swarmsteer::run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
+        // Whoever reads our output has seen enough (`| head`): stop quietly.
+        Err(e) if is_broken_pipe(&e) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             let top = e.to_string();
             eprintln!("error: {top}");
@@ -21,7 +25,8 @@ fn main() -> std::process::ExitCode {
             {
                 eprintln!("  caused by: {cause}");
             }
-            std::process::ExitCode::from(1)
+            let usage = e.chain().any(|c| c.downcast_ref::<UsageError>().is_some());
+            std::process::ExitCode::from(if usage { 2 } else { 1 })
         }
     }
 }

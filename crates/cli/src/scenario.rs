@@ -4,10 +4,15 @@ use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
 use swarmsteer_core::actuation::{Actuator, ActuatorParams, TimeContext};
-use swarmsteer_core::sim::{Arrival, Preset, RobotModel, SimParams, Swarm, spawn_in_regions};
+use swarmsteer_core::motion::Motion;
+use swarmsteer_core::sim::{
+    Arrival, BYTES_PER_ROBOT, Preset, RobotModel, SimParams, Swarm, spawn_in_regions,
+};
 use swarmsteer_core::steer::PolicySpec;
 use swarmsteer_core::{Field, FieldParams, FieldSolver, Grid2, Target};
 use swarmsteer_io::{LoadOptions, Spawn, load_map, load_scenario};
+
+use crate::output::check_memory;
 
 /// Output options of a scenario's `[output]` section.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
@@ -122,11 +127,53 @@ fn section<T: serde::de::DeserializeOwned + Default>(
     }
 }
 
-/// Load and prepare a scenario: map, field, robots.
-pub fn prepare(path: &Path) -> Result<Prepared> {
+/// A scenario read and checked, before its map is loaded: everything that does not
+/// need the map, so that command-line overrides can be applied and checked before
+/// the (possibly long) field solve.
+pub struct Loaded {
+    /// Scenario name.
+    pub name: String,
+    /// The scenario file.
+    pub file: std::path::PathBuf,
+    /// The map file.
+    pub map: std::path::PathBuf,
+    /// How to read the map.
+    pub load: LoadOptions,
+    /// The target.
+    pub target: Target<2>,
+    /// Where the robots start.
+    pub spawn: Spawn,
+    /// The field settings (the `[field]` section), checked.
+    pub field_params: FieldParams,
+    /// Simulation settings, checked.
+    pub sim: SimParams,
+    /// The scenario's policy (default: critical).
+    pub policy: PolicySpec,
+    /// Whether the scenario names its policy.
+    pub policy_given: bool,
+    /// Output options.
+    pub output: OutputOptions,
+    /// Pixel size, µm.
+    pub pixel_size_um: Option<f64>,
+    /// Seconds per step.
+    pub dt: f64,
+    /// The scenario's `[actuator]` section, checked.
+    pub actuator: Option<ActuatorParams>,
+    /// The robot model as the scenario gives it.
+    pub robots: RobotSource,
+}
+
+/// A name of one of the core's enums (`arrival`, `motion`) as the core spells it.
+fn named<T: serde::de::DeserializeOwned>(file: &Path, key: &str, v: &str) -> Result<T> {
+    serde_json::from_value(serde_json::Value::String(v.to_string()))
+        .map_err(|e| anyhow!("scenario '{}': key '{key}': {e}", file.display()))
+}
+
+/// Read and check a scenario file, without loading its map.
+pub fn load(path: &Path) -> Result<Loaded> {
     let sc = load_scenario(path)?;
-    let file = &sc.source;
-    let field_params: FieldParams = section(file, "field", sc.field)?;
+    let file = sc.source.clone();
+    let field_params: FieldParams = section(&file, "field", sc.field)?;
     field_params
         .validate()
         .map_err(|e| anyhow!("scenario '{}': section [field]: {e}", file.display()))?;
@@ -144,54 +191,14 @@ pub fn prepare(path: &Path) -> Result<Prepared> {
     policy
         .build::<2>()
         .map_err(|e| anyhow!("scenario '{}': section [policy]: {e}", file.display()))?;
-    let output: OutputOptions = section(file, "output", sc.output)?;
-    let map = load_map(
-        &sc.map,
-        &LoadOptions {
-            threshold: sc.threshold,
-            invert: sc.invert,
-        },
-    )?;
-    let grid = Grid2::new([map.width, map.height], &map.free)
-        .map_err(|e| anyhow!("map '{}': {e}", sc.map.display()))?;
-    let target = Target {
-        position: sc.target,
-        radius: sc.target_radius,
+    let output: OutputOptions = section(&file, "output", sc.output)?;
+    let arrival: Arrival = match sc.arrival.as_deref() {
+        None => Arrival::default(),
+        Some(a) => named(&file, "arrival", a)?,
     };
-    target
-        .nodes(&grid)
-        .map_err(|e| anyhow!("scenario '{}': key 'target': {e}", file.display()))?;
-    let solver = FieldSolver::new(grid, field_params)?;
-    let field = solver
-        .solve(&target)
-        .context("computing the governing field")?;
-    let start = match &sc.spawn {
-        Spawn::Points(points) => points.clone(),
-        Spawn::Regions {
-            regions,
-            count,
-            seed,
-        } => spawn_in_regions(&field, regions, *count, *seed)
-            .map_err(|e| anyhow!("scenario '{}': key 'spawn': {e}", file.display()))?,
-    };
-    // Robots must start in free space; say which one does not.
-    Swarm::new(&field, start.clone())
-        .map_err(|e| anyhow!("scenario '{}': spawn.points: {e}", file.display()))?;
-    let arrival = match sc.arrival.as_deref() {
-        None | Some("absorb") => Arrival::Absorb,
-        Some("continue") => Arrival::Continue,
-        Some(other) => bail!(
-            "scenario '{}': key 'arrival': unknown mode '{other}'",
-            file.display()
-        ),
-    };
-    let motion = match sc.motion.as_deref() {
-        None | Some("slide") => swarmsteer_core::motion::Motion::Slide,
-        Some("grid") => swarmsteer_core::motion::Motion::Grid,
-        Some(other) => bail!(
-            "scenario '{}': key 'motion': unknown model '{other}'",
-            file.display()
-        ),
+    let motion: Motion = match sc.motion.as_deref() {
+        None => Motion::Slide,
+        Some(m) => named(&file, "motion", m)?,
     };
     let robots = RobotSource {
         preset: sc.preset.clone(),
@@ -230,11 +237,20 @@ pub fn prepare(path: &Path) -> Result<Prepared> {
     };
     sim.validate()
         .map_err(|e| anyhow!("scenario '{}': {e}", file.display()))?;
-    Ok(Prepared {
+    Ok(Loaded {
         name: sc.name,
-        field,
-        solver,
-        start,
+        file,
+        map: sc.map,
+        load: LoadOptions {
+            threshold: sc.threshold,
+            invert: sc.invert,
+        },
+        target: Target {
+            position: sc.target,
+            radius: sc.target_radius,
+        },
+        spawn: sc.spawn,
+        field_params,
         sim,
         policy,
         policy_given,
@@ -244,6 +260,141 @@ pub fn prepare(path: &Path) -> Result<Prepared> {
         actuator,
         robots,
     })
+}
+
+impl Loaded {
+    /// The checked actuator, when the scenario has one.
+    pub fn actuator(&self) -> Result<Option<Actuator>> {
+        self.actuator
+            .as_ref()
+            .map(|a| {
+                Actuator::new(
+                    a,
+                    TimeContext {
+                        dt: self.dt,
+                        pixel_size_um: self.pixel_size_um,
+                        speed_px: self.sim.speed,
+                    },
+                )
+                .map_err(|e| {
+                    anyhow!(
+                        "scenario '{}': section [actuator]: {e}",
+                        self.file.display()
+                    )
+                })
+            })
+            .transpose()
+    }
+
+    /// Refuse runs whose robots, frames or coil samples would not fit the memory
+    /// limit, before anything is allocated. `parallel` runs are held at once (trials).
+    pub fn check_memory(&self, parallel: usize) -> Result<()> {
+        let robots = self.spawn.robot_count() as u64;
+        // Per robot: the swarm and the policies' data, and its place in every frame of
+        // the animation (position and mark).
+        let per_robot = BYTES_PER_ROBOT + self.output.frames as u64 * 24;
+        check_memory(
+            || {
+                format!(
+                    "scenario '{}': {robots} robots ({parallel} run(s) at once)",
+                    self.file.display()
+                )
+            },
+            robots
+                .saturating_mul(per_robot)
+                .saturating_mul(parallel.max(1) as u64),
+        )?;
+        if let Some(a) = self.actuator()? {
+            check_memory(
+                || {
+                    format!(
+                        "scenario '{}': the coil plan of up to {} steps at {} samples per step",
+                        self.file.display(),
+                        self.sim.max_steps,
+                        a.samples_per_step()
+                    )
+                },
+                a.estimated_bytes(self.sim.max_steps),
+            )?;
+        }
+        crate::commands::field::check_map_size(&self.map, &self.field_params)
+    }
+
+    /// Load the map, solve the field and place the robots.
+    ///
+    /// # Errors
+    /// A bad map or target, a robot in an obstacle, or no robot connected to the
+    /// target.
+    pub fn build(self) -> Result<Prepared> {
+        let file = &self.file;
+        let map = load_map(&self.map, &self.load)?;
+        check_memory(
+            || {
+                format!(
+                    "the field of the {}×{} map '{}'",
+                    map.width,
+                    map.height,
+                    self.map.display()
+                )
+            },
+            crate::commands::field::field_bytes(map.free.len() as u64, &self.field_params),
+        )?;
+        let grid = Grid2::new([map.width, map.height], &map.free)
+            .map_err(|e| anyhow!("map '{}': {e}", self.map.display()))?;
+        self.target
+            .nodes(&grid)
+            .map_err(|e| anyhow!("scenario '{}': key 'target': {e}", file.display()))?;
+        let solver = FieldSolver::new(grid, self.field_params.clone())?;
+        let field = solver
+            .solve(&self.target)
+            .context("computing the governing field")?;
+        crate::commands::field::warn_unconverged(
+            field.stats().converged,
+            field.stats().residual,
+            field.stats().tolerance,
+        );
+        let start = match &self.spawn {
+            Spawn::Points(points) => points.clone(),
+            Spawn::Regions {
+                regions,
+                count,
+                seed,
+            } => spawn_in_regions(&field, regions, *count, *seed)
+                .map_err(|e| anyhow!("scenario '{}': key 'spawn': {e}", file.display()))?,
+        };
+        // Robots must start in free space; say which one does not.
+        let swarm = Swarm::new(&field, start.clone())
+            .map_err(|e| anyhow!("scenario '{}': spawn.points: {e}", file.display()))?;
+        if swarm.agents() == 0 {
+            bail!(
+                "scenario '{}': none of the {} robots is connected to the target (walls cut \
+                 every one of them off), so there is nothing to steer",
+                file.display(),
+                start.len()
+            );
+        }
+        Ok(Prepared {
+            name: self.name,
+            field,
+            solver,
+            start,
+            sim: self.sim,
+            policy: self.policy,
+            policy_given: self.policy_given,
+            output: self.output,
+            pixel_size_um: self.pixel_size_um,
+            dt: self.dt,
+            actuator: self.actuator,
+            robots: self.robots,
+        })
+    }
+}
+
+/// Load and prepare a scenario: map, field, robots.
+pub fn prepare(path: &Path) -> Result<Prepared> {
+    let loaded = load(path)?;
+    loaded.check_memory(1)?;
+    loaded.build()
 }
 
 /// A compiled-in scenario: a built-in map with robots drawn in rectangles.

@@ -33,6 +33,18 @@ fn fails_with(args: &[&str], needles: &[&str]) {
     }
 }
 
+/// Run and expect a malformed command line: exit code 2, before any work, with a
+/// message containing every `needle`.
+fn usage_error(args: &[&str], needles: &[&str]) {
+    let o = swarmsteer(args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: expected '{n}' in: {err}");
+    }
+}
+
 #[test]
 fn field_writes_arrays_picture_and_json() {
     let dir = tempfile::tempdir().unwrap();
@@ -257,7 +269,7 @@ fn bad_inputs_give_clear_errors_not_panics() {
         &["field", map, "--target", "0,0", "--out", out],
         &["inside an obstacle"],
     );
-    fails_with(
+    usage_error(
         &[
             "field",
             map,
@@ -270,7 +282,7 @@ fn bad_inputs_give_clear_errors_not_panics() {
         ],
         &["target-radius"],
     );
-    fails_with(
+    usage_error(
         &[
             "field",
             map,
@@ -283,7 +295,7 @@ fn bad_inputs_give_clear_errors_not_panics() {
         ],
         &["tolerance"],
     );
-    fails_with(
+    usage_error(
         &[
             "field",
             map,
@@ -806,11 +818,11 @@ fn sticky_robots_are_lost_and_counted() {
 fn bad_robot_models_and_actuators_are_named() {
     let dir = tempfile::tempdir().unwrap();
     let sc = small_scenario(dir.path(), "");
-    fails_with(
+    usage_error(
         &["run", sc.to_str().unwrap(), "--preset", "lab"],
         &["unknown preset 'lab'", "paper-rig"],
     );
-    fails_with(
+    usage_error(
         &["run", sc.to_str().unwrap(), "--trials", "0"],
         &["--trials"],
     );
@@ -1098,7 +1110,7 @@ fn grid_motion_gathers_a_dispersed_swarm_and_reports_the_lower_bound() {
 fn grid_motion_refuses_noise_and_unknown_motion_models() {
     let dir = tempfile::tempdir().unwrap();
     let sc = data("gather/vessel-100.json");
-    fails_with(
+    usage_error(
         &[
             "run",
             sc.to_str().unwrap(),
@@ -1109,7 +1121,7 @@ fn grid_motion_refuses_noise_and_unknown_motion_models() {
         ],
         &["noise", "grid motion"],
     );
-    fails_with(
+    usage_error(
         &[
             "run",
             sc.to_str().unwrap(),
@@ -1176,4 +1188,575 @@ fn control_in_the_grid_world_answers_king_moves() {
     assert!((k - k.round()).abs() < 1e-9, "a king move: {a}");
     drop(stdin);
     assert!(child.wait().unwrap().success());
+}
+
+/// Run with stdout a pipe whose reading end is closed at once, as `| head -0` does.
+fn with_closed_stdout(args: &[&str]) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_swarmsteer"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the binary runs");
+    drop(child.stdout.take());
+    child.wait_with_output().expect("it ends")
+}
+
+#[test]
+fn a_closed_stdout_ends_every_command_quietly() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = small_scenario(dir.path(), "max_steps = 50\n".trim_start());
+    let sc = write(
+        dir.path(),
+        "short.toml",
+        &std::fs::read_to_string(&sc)
+            .unwrap()
+            .replace("max_steps = 900\n", ""),
+    );
+    let sc = sc.to_str().unwrap();
+    let plan = write(
+        dir.path(),
+        "plan.csv",
+        "step,angle_rad,ux,uy\n0,0,1,0\n1,0,1,0\n",
+    );
+    let plan = plan.to_str().unwrap();
+    let map = data("channel.png");
+    let field_out = dir.path().join("field");
+    let coils_out = dir.path().join("coils.csv");
+    let maze_out = dir.path().join("maze.png");
+    let commands: Vec<Vec<&str>> = vec![
+        vec![
+            "field",
+            map.to_str().unwrap(),
+            "--target",
+            "35,255",
+            "--out",
+            field_out.to_str().unwrap(),
+            "--json",
+        ],
+        vec!["run", sc, "--policy", "average", "--json"],
+        vec!["run", sc, "--policy", "average", "--trials", "2", "--json"],
+        vec!["replay", sc, plan, "--json"],
+        vec![
+            "coils",
+            plan,
+            "--out",
+            coils_out.to_str().unwrap(),
+            "--json",
+        ],
+        vec![
+            "maps",
+            "maze",
+            "--size",
+            "64",
+            "--out",
+            maze_out.to_str().unwrap(),
+            "--json",
+        ],
+    ];
+    for args in commands {
+        let o = with_closed_stdout(&args);
+        let err = stderr(&o);
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {err}");
+        assert!(err.is_empty(), "{args:?} printed: {err}");
+    }
+}
+
+#[test]
+fn requests_too_large_for_memory_are_refused_with_the_number() {
+    let dir = tempfile::tempdir().unwrap();
+    // A 20000² image, refused from its header alone (the pixels are not even there).
+    let huge = dir.path().join("huge.pgm");
+    std::fs::write(&huge, b"P5 20000 20000 255\n\xff\xff").unwrap();
+    let out = dir.path().join("out");
+    fails_with(
+        &[
+            "field",
+            huge.to_str().unwrap(),
+            "--target",
+            "5,5",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &["20000×20000", "100.0 GB", "limit of 8.0 GB", "--max-memory"],
+    );
+    assert!(!out.exists());
+    // A billion robots.
+    let many = small_scenario(dir.path(), "");
+    let text = std::fs::read_to_string(&many).unwrap().replace(
+        "points = [[440, 45], [440, 130], [300, 100], [200, 125], [90, 160]]",
+        "regions = [[400, 30, 470, 60]]\ncount = 1000000000",
+    );
+    let many = write(dir.path(), "many.toml", &text);
+    fails_with(
+        &["run", many.to_str().unwrap()],
+        &["1000000000 robots", "GB", "--max-memory"],
+    );
+    // The limit can be lifted: a smaller one refuses the usual scenario too.
+    let sc = small_scenario(dir.path(), "");
+    fails_with(
+        &["run", sc.to_str().unwrap(), "--max-memory", "0.001"],
+        &["the field of the 480×320 map", "limit of 1.0 MB"],
+    );
+    // An oscillation sampled a million times a step, under `coils` and under `run`
+    // (refused before the simulation, not after it).
+    let plan = write(dir.path(), "plan.csv", "step,angle_rad,ux,uy\n0,0,1,0\n");
+    let fast = write(
+        dir.path(),
+        "fast.toml",
+        "[oscillation]\namplitude_mt = 1.0\nfrequency_hz = 1e5\n[time]\nstep_s = 1.0\nsamples_per_step = 1000000000\n",
+    );
+    fails_with(
+        &[
+            "coils",
+            plan.to_str().unwrap(),
+            "--config",
+            fast.to_str().unwrap(),
+            "--out",
+            dir.path().join("c.csv").to_str().unwrap(),
+        ],
+        &["1000000000 samples per step", "GB", "--max-memory"],
+    );
+    let sc = small_scenario(
+        dir.path(),
+        "[actuator]\n[actuator.oscillation]\namplitude_mt = 1.0\nfrequency_hz = 1e5\n",
+    );
+    fails_with(
+        &["run", sc.to_str().unwrap()],
+        &["coil plan of up to 900 steps", "1600000 samples per step"],
+    );
+}
+
+#[test]
+fn unbounded_counts_are_malformed_command_lines() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = data("channel.png");
+    let map = map.to_str().unwrap();
+    let out = dir.path().join("out");
+    let out = out.to_str().unwrap();
+    usage_error(
+        &[
+            "field",
+            map,
+            "--target",
+            "35,255",
+            "--isocurves",
+            "100000000",
+            "--out",
+            out,
+        ],
+        &["at most 1000 isocurves"],
+    );
+    let sc = small_scenario(dir.path(), "");
+    usage_error(
+        &["run", sc.to_str().unwrap(), "--directions", "1000000000"],
+        &["at most 3600 directions"],
+    );
+    let sc = small_scenario(dir.path(), "directions = 1000000000");
+    fails_with(&["run", sc.to_str().unwrap()], &["at most 3600 directions"]);
+    assert!(!Path::new(out).exists());
+}
+
+#[test]
+fn nothing_is_written_when_an_option_is_bad_and_writes_are_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let map = data("channel.png");
+    usage_error(
+        &[
+            "field",
+            map.to_str().unwrap(),
+            "--target",
+            "35,255",
+            "--scale",
+            "0",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &["--scale"],
+    );
+    assert!(!out.exists(), "no folder, no arrays");
+    // A folder where a file goes is found before anything is written.
+    std::fs::create_dir_all(out.join("field.png")).unwrap();
+    fails_with(
+        &[
+            "field",
+            map.to_str().unwrap(),
+            "--target",
+            "35,255",
+            "--out",
+            out.to_str().unwrap(),
+            "--force",
+        ],
+        &["field.png", "folder of that name is in the way"],
+    );
+    assert!(!out.join("phi.npy").exists());
+    // A successful run leaves only its files: no temporary files beside them.
+    let sc = small_scenario(dir.path(), "");
+    let run = dir.path().join("run");
+    let o = swarmsteer(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--policy",
+        "farthest",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut names: Vec<String> = std::fs::read_dir(&run)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["plan.csv", "reach.png", "report.json", "swarm.gif"]);
+}
+
+#[test]
+fn a_plan_the_coils_cannot_play_keeps_plan_and_report_and_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = small_scenario(
+        dir.path(),
+        "max_steps = 40\n[actuator]\n[actuator.calibration]\ncurrent_limit_a = 0.5\n",
+    );
+    let sc = write(
+        dir.path(),
+        "limited.toml",
+        &std::fs::read_to_string(&sc)
+            .unwrap()
+            .replace("max_steps = 900\n", ""),
+    );
+    let out = dir.path().join("runs");
+    let o = swarmsteer(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--policy",
+        "all",
+        "--no-gif",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    for n in [
+        "cannot be played on the rig",
+        "plan.csv and report.json were written",
+        "exceeds the limit 0.5 A",
+    ] {
+        assert!(err.contains(n), "expected '{n}' in: {err}");
+    }
+    for policy in ["critical", "mean-shift", "farthest"] {
+        let d = out.join(policy);
+        assert!(d.join("plan.csv").is_file(), "{policy}");
+        assert!(!d.join("coils.csv").exists(), "{policy}");
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("report.json")).unwrap()).unwrap();
+        assert!(
+            report["coils_error"].as_str().unwrap().contains("current"),
+            "{report}"
+        );
+    }
+    // A run that fails before simulating leaves no folders behind.
+    let bad = small_scenario(dir.path(), "");
+    let text = std::fs::read_to_string(&bad)
+        .unwrap()
+        .replace("target = [35, 160]", "target = [0, 0]");
+    let bad = write(dir.path(), "bad.toml", &text);
+    let empty = dir.path().join("none");
+    fails_with(
+        &[
+            "run",
+            bad.to_str().unwrap(),
+            "--policy",
+            "all",
+            "--out",
+            empty.to_str().unwrap(),
+        ],
+        &["inside an obstacle"],
+    );
+    assert!(!empty.exists());
+}
+
+#[test]
+fn coils_refuses_to_overwrite_its_input_or_a_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = "step,angle_rad,ux,uy\n0,0,1,0\n";
+    let plan = write(dir.path(), "p.csv", text);
+    let p = plan.to_str().unwrap();
+    fails_with(
+        &["coils", p, "--out", p, "--force"],
+        &["is the plan it is made from"],
+    );
+    // Also when spelled differently.
+    let other = format!("{}/./p.csv", dir.path().display());
+    fails_with(&["coils", p, "--out", &other, "--force"], &["is the plan"]);
+    assert_eq!(std::fs::read_to_string(&plan).unwrap(), text);
+    let cfg = write(dir.path(), "c.toml", "amplitude_mt = 3.0\n");
+    fails_with(
+        &[
+            "coils",
+            p,
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            cfg.to_str().unwrap(),
+            "--force",
+        ],
+        &["is the coil configuration"],
+    );
+    fails_with(
+        &["coils", p, "--out", dir.path().to_str().unwrap(), "--force"],
+        &["is a folder", "coils.csv"],
+    );
+}
+
+#[test]
+fn coil_limits_and_matrices_that_would_lie_are_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = write(
+        dir.path(),
+        "p.csv",
+        "step,angle_rad,ux,uy\n0,0,1,0\n1,1.5707963267948966,0,1\n",
+    );
+    let p = plan.to_str().unwrap();
+    let out = dir.path().join("c.csv");
+    let o = out.to_str().unwrap();
+    let cases = [
+        // 6 mT at 1 mT/A is 6 A: beyond the documented 5 A default.
+        ("amplitude_mt = 6.0\n", "exceeds the limit 5 A"),
+        (
+            "[calibration]\nmatrix = [[1.0, 1.0, 0.0], [1.0, 1.0000000001, 0.0], [0.0, 0.0, 1.0]]\n",
+            "badly conditioned",
+        ),
+        (
+            "[mapping]\nmatrix = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]\n",
+            "no field",
+        ),
+        ("resolution_mt = 100.0\n", "zero after quantisation"),
+    ];
+    for (cfg, needle) in cases {
+        let c = write(dir.path(), "cfg.toml", cfg);
+        fails_with(
+            &["coils", p, "--config", c.to_str().unwrap(), "--out", o],
+            &[needle],
+        );
+        assert!(!out.exists(), "{cfg}");
+    }
+}
+
+#[test]
+fn plans_are_checked_column_by_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c.csv");
+    let cases = [
+        ("0,0,1,0\n0,0,1,0\n", "line 3: step 0 out of order"),
+        ("-1,0,1,0\n", "step '-1'"),
+        ("abc,0,1,0\n", "step 'abc'"),
+        ("0,NaN,1,0\n", "angle_rad 'NaN'"),
+        ("0,2.0,1,0\n", "disagrees"),
+        ("0,0,0.5,0\n", "length 0.5"),
+        ("0,0.7853981633974483,0.7071067811865476,0.7\n", "length"),
+    ];
+    for (body, needle) in cases {
+        let plan = write(
+            dir.path(),
+            "p.csv",
+            &format!("step,angle_rad,ux,uy\n{body}"),
+        );
+        fails_with(
+            &[
+                "coils",
+                plan.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &["p.csv", needle],
+        );
+    }
+}
+
+#[test]
+fn json_scenarios_with_duplicate_keys_or_a_bom() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(data("branch.png"), dir.path().join("branch.png")).unwrap();
+    let body = r#""map": "branch.png", "target": [35, 160], "target_radius": 10,
+        "spawn": {"points": [[90, 160]]}"#;
+    let dup = write(
+        dir.path(),
+        "dup.json",
+        &format!("{{{body}, \"max_steps\": 10, \"max_steps\": 900}}"),
+    );
+    fails_with(
+        &["run", dup.to_str().unwrap()],
+        &["dup.json", "duplicate key 'max_steps'"],
+    );
+    let bom = write(
+        dir.path(),
+        "bom.json",
+        &format!("\u{feff}{{{body}, \"max_steps\": 900}}"),
+    );
+    let o = swarmsteer(&[
+        "run",
+        bom.to_str().unwrap(),
+        "--policy",
+        "farthest",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = write(dir.path(), "bom.csv", "\u{feff}1,1,1\n1,1,1\n");
+    let o = swarmsteer(&[
+        "field",
+        csv.to_str().unwrap(),
+        "--target",
+        "0,0",
+        "--out",
+        dir.path().join("f").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn robots_all_cut_off_from_the_target_are_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    // Two rooms, no door: the target in the left one, the robots in the right one.
+    let mut text = String::new();
+    for _ in 0..10 {
+        text.push_str("1,1,1,1,0,1,1,1,1\n");
+    }
+    write(dir.path(), "rooms.csv", &text);
+    let sc = write(
+        dir.path(),
+        "cut.json",
+        r#"{"map": "rooms.csv", "target": [1, 5], "max_steps": 50,
+            "spawn": {"points": [[7, 2], [7, 8]]}}"#,
+    );
+    for extra in [&[][..], &["--trials", "3"][..]] {
+        let mut args = vec!["run", sc.to_str().unwrap()];
+        args.extend(extra);
+        fails_with(&args, &["none of the 2 robots is connected to the target"]);
+    }
+}
+
+#[test]
+fn replay_stops_at_the_scenarios_step_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = small_scenario(dir.path(), "max_steps = 5\n");
+    let sc = write(
+        dir.path(),
+        "five.toml",
+        &std::fs::read_to_string(&sc)
+            .unwrap()
+            .replace("max_steps = 900\n", ""),
+    );
+    let mut plan = String::from("step,angle_rad,ux,uy\n");
+    for k in 0..20 {
+        plan.push_str(&format!("{k},0,1,0\n"));
+    }
+    let plan = write(dir.path(), "plan.csv", &plan);
+    let o = swarmsteer(&[
+        "replay",
+        sc.to_str().unwrap(),
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("only the first 5 are replayed"),
+        "{}",
+        stderr(&o)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["steps"], 5, "{v}");
+    let o = swarmsteer(&[
+        "replay",
+        sc.to_str().unwrap(),
+        plan.to_str().unwrap(),
+        "--max-steps",
+        "12",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["steps"], 12, "{v}");
+}
+
+#[test]
+fn an_unmet_tolerance_is_a_warning_and_one_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = data("channel.png");
+    let out = dir.path().join("out");
+    let o = swarmsteer(&[
+        "field",
+        map.to_str().unwrap(),
+        "--target",
+        "35,255",
+        "--tolerance",
+        "1e-30",
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("short of the tolerance 1.0e-30"),
+        "{}",
+        stderr(&o)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["converged"], false);
+    assert!(v["timings"]["load_s"].is_number() && v["timings"]["solve_s"].is_number());
+    for t in ["1", "0", "5"] {
+        usage_error(
+            &[
+                "field",
+                map.to_str().unwrap(),
+                "--target",
+                "35,255",
+                "--tolerance",
+                t,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &["tolerance"],
+        );
+    }
+}
+
+#[test]
+fn folders_and_exit_codes_follow_the_readme() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    let out = dir.path().join("out");
+    let out = out.to_str().unwrap();
+    fails_with(
+        &["field", d, "--target", "1,1", "--out", out],
+        &["is a folder, not a file"],
+    );
+    let map = data("channel.png");
+    let map = map.to_str().unwrap();
+    let field = |extra: &[&'static str]| {
+        let mut a = vec!["field", map, "--target", "35,255", "--out", out];
+        a.extend_from_slice(extra);
+        a
+    };
+    usage_error(&field(&["--target-radius", "-1"]), &["--target-radius"]);
+    usage_error(&field(&["--tolerance", "0"]), &["--tolerance"]);
+    usage_error(&field(&["--threshold", "300"]), &["--threshold"]);
+    usage_error(&field(&["--streamlines", "0"]), &["--streamlines"]);
+    usage_error(&field(&["--pixel-size", "-2"]), &["--pixel-size"]);
+    let sc = small_scenario(dir.path(), "");
+    let sc = sc.to_str().unwrap();
+    usage_error(
+        &["run", sc, "--policy", "bogus"],
+        &["unknown policy 'bogus'", "min-sum", "all"],
+    );
+    usage_error(&["run", sc, "--trials", "0"], &["--trials"]);
+    usage_error(&["run", sc, "--noise", "-1"], &["--noise"]);
+    usage_error(&["run", sc, "--max-steps", "0"], &["--max-steps"]);
+    usage_error(
+        &[
+            "control", "--map", map, "--target", "35,255", "--policy", "bogus",
+        ],
+        &["unknown policy 'bogus'"],
+    );
+    assert!(!Path::new(out).exists());
 }

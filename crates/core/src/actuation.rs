@@ -363,7 +363,7 @@ impl Actuator {
             CoreError::Actuator("calibration.matrix is singular or not finite".into())
         })?;
         let condition = norm_inf(&calibration) * norm_inf(&inverse_calibration);
-        if !(condition <= MAX_CALIBRATION_CONDITION) {
+        if condition.is_nan() || condition > MAX_CALIBRATION_CONDITION {
             return Err(CoreError::Actuator(format!(
                 "calibration.matrix is badly conditioned (condition number {condition:.3e}, \
                  at most {MAX_CALIBRATION_CONDITION:e}): small errors in it would give large \

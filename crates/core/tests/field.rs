@@ -419,7 +419,9 @@ fn an_unreachable_tolerance_is_reported_and_one_or_more_is_refused() {
             tolerance: Some(t),
             ..FieldParams::default()
         };
-        let e = FieldSolver::new(grid.clone(), p).err().expect("refused");
+        let Err(e) = FieldSolver::new(grid.clone(), p) else {
+            panic!("tolerance {t} accepted");
+        };
         assert!(e.to_string().contains("tolerance"), "{e}");
     }
 }

@@ -23,7 +23,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             }
         }
         if args.json {
-            println!("{}", serde_json::to_string_pretty(&rows)?);
+            outln!("{}", serde_json::to_string_pretty(&rows)?);
         } else {
             print!("{}", crate::bench::gather_table(&rows));
         }
@@ -35,7 +35,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
         let row = crate::bench::monte_carlo(args.trials, args.trial_robots, args.trial_steps)?;
         if args.json {
-            println!("{}", serde_json::to_string_pretty(&row)?);
+            outln!("{}", serde_json::to_string_pretty(&row)?);
         } else {
             print!("{}", crate::bench::monte_carlo_table(&row));
         }
@@ -48,12 +48,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if args.json {
         let v =
             serde_json::json!({ "fields": rows, "distance_error": distance, "steps": step_rows });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!("{}", crate::bench::table(&rows));
-        println!();
+        outln!();
         print!("{}", crate::bench::step_table(&step_rows));
-        println!(
+        outln!(
             "\nintrinsic distance vs exact Euclidean distance, empty {0}×{0} square, source at the centre: max relative error {1:.2} %, mean {2:.2} %",
             distance.size,
             100.0 * distance.max_rel,

@@ -7,19 +7,19 @@
 //! (A). Without an oscillation there is one row per plan step; a rig sets the
 //! currents at each row's time stamp and holds them until the next row.
 
-use std::io::Write as _;
 use std::path::Path;
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
 use serde::Serialize;
 use swarmsteer_core::actuation::{Actuator, ActuatorParams, CoilPlan, TimeContext};
+use swarmsteer_io::CoilRow;
 
 use super::run::read_plan;
 use crate::cli::CoilsArgs;
 use crate::output::OutputDir;
 
 /// The header of the coil file.
-pub const COILS_HEADER: &str = "t_s,bx_mT,by_mT,bz_mT,ix_A,iy_A,iz_A";
+pub use swarmsteer_io::COILS_HEADER;
 
 /// What `coils` reports.
 #[derive(Debug, Clone, Serialize)]
@@ -66,35 +66,90 @@ impl CoilsReport {
     }
 }
 
-/// Read a coil configuration (TOML, the keys of [`ActuatorParams`]).
-pub fn load_config(path: &Path) -> Result<ActuatorParams> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read the coil configuration '{}'", path.display()))?;
-    toml::from_str(&text).map_err(|e| anyhow!("coil configuration '{}': {e}", path.display()))
+/// Parse a coil configuration (TOML, the keys of [`ActuatorParams`]); `path` names
+/// the file in errors. A byte-order mark is accepted.
+///
+/// # Errors
+/// A TOML syntax error or an unknown or mistyped key, naming the file.
+pub fn parse_config(text: &str, path: &Path) -> Result<ActuatorParams> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    toml::from_str(text).map_err(|e| anyhow!("coil configuration '{}': {e}", path.display()))
 }
 
-/// Write `coils` as the coil file (see the module docs).
-pub fn write_coils(path: &Path, coils: &CoilPlan) -> Result<()> {
-    let mut out = std::io::BufWriter::new(
-        std::fs::File::create(path)
-            .with_context(|| format!("cannot create '{}'", path.display()))?,
-    );
-    writeln!(out, "{COILS_HEADER}")?;
-    for s in &coils.samples {
-        let [bx, by, bz] = s.b_mt;
-        let [ix, iy, iz] = s.i_a;
-        writeln!(
-            out,
-            "{:.6},{bx:.6},{by:.6},{bz:.6},{ix:.6},{iy:.6},{iz:.6}",
-            s.t_s
-        )?;
+/// Read a coil configuration (TOML, the keys of [`ActuatorParams`]).
+pub fn load_config(path: &Path) -> Result<ActuatorParams> {
+    if path.is_dir() {
+        bail!(
+            "coil configuration '{}' is a folder, not a file",
+            path.display()
+        );
     }
-    out.flush()?;
-    Ok(())
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read the coil configuration '{}'", path.display()))?;
+    parse_config(&text, path)
+}
+
+/// The rows of the coil file for `coils`.
+pub fn coil_rows(coils: &CoilPlan) -> impl Iterator<Item = CoilRow> + '_ {
+    coils.samples.iter().map(|s| CoilRow {
+        t_s: s.t_s,
+        b_mt: s.b_mt,
+        i_a: s.i_a,
+    })
+}
+
+/// Write `coils` as the coil file (see [`swarmsteer_io::plan`]), whole or not at all.
+pub fn write_coils(path: &Path, coils: &CoilPlan) -> Result<()> {
+    Ok(swarmsteer_io::write_coils(path, coil_rows(coils))?)
+}
+
+/// Whether `a` and `b` name the same file (`b` need not exist yet).
+fn same_file(a: &Path, b: &Path) -> bool {
+    let canon = |p: &Path| -> Option<std::path::PathBuf> {
+        if let Ok(c) = p.canonicalize() {
+            return Some(c);
+        }
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        Some(dir.canonicalize().ok()?.join(p.file_name()?))
+    };
+    matches!((canon(a), canon(b)), (Some(x), Some(y)) if x == y)
 }
 
 /// Run `swarmsteer coils`.
 pub fn run(args: &CoilsArgs) -> Result<()> {
+    // The output first: it must be a file path, not one of the inputs.
+    if args.out.is_dir() {
+        bail!(
+            "--out '{}' is a folder; give the coil file's path, e.g. '{}'",
+            args.out.display(),
+            args.out.join("coils.csv").display()
+        );
+    }
+    for (input, what) in std::iter::once((&args.plan, "plan"))
+        .chain(args.config.as_ref().map(|c| (c, "coil configuration")))
+    {
+        if same_file(input, &args.out) {
+            bail!(
+                "--out '{}' is the {what} it is made from; refusing to overwrite an input, even with --force",
+                args.out.display()
+            );
+        }
+    }
+    let (dir, name) = match (args.out.parent(), args.out.file_name()) {
+        (Some(d), Some(n)) => (
+            if d.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                d
+            },
+            n.to_string_lossy().into_owned(),
+        ),
+        _ => bail!("--out '{}' is not a file path", args.out.display()),
+    };
+    let out = OutputDir::prepare(dir, &[&name], args.force)?;
     let params = match &args.config {
         Some(p) => load_config(p)?,
         None => ActuatorParams::default(),
@@ -106,27 +161,26 @@ pub fn run(args: &CoilsArgs) -> Result<()> {
     let actuator =
         Actuator::new(&params, TimeContext::default()).map_err(|e| anyhow!("{where_}: {e}"))?;
     let plan = read_plan(&args.plan)?;
+    crate::output::check_memory(
+        || {
+            format!(
+                "{where_}: {} plan steps at {} samples per step",
+                plan.len(),
+                actuator.samples_per_step()
+            )
+        },
+        actuator.estimated_bytes(plan.len()),
+    )?;
     let coils = actuator
         .plan(&plan)
         .map_err(|e| anyhow!("plan '{}': {e}", args.plan.display()))?;
-    let (dir, name) = match (args.out.parent(), args.out.file_name()) {
-        (Some(d), Some(n)) => (
-            if d.as_os_str().is_empty() {
-                Path::new(".")
-            } else {
-                d
-            },
-            n.to_string_lossy().into_owned(),
-        ),
-        _ => anyhow::bail!("--out '{}' is not a file path", args.out.display()),
-    };
-    let out = OutputDir::prepare(dir, &[&name], args.force)?;
-    write_coils(&out.file(&name), &coils)?;
+    out.create()?;
+    write_coils(&args.out, &coils)?;
     let report = CoilsReport::new(plan.len(), &coils);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        println!(
+        outln!(
             "wrote {} rows for {} steps ({:.1} s at {} s per step) to {}",
             report.samples,
             report.steps,
@@ -134,7 +188,7 @@ pub fn run(args: &CoilsArgs) -> Result<()> {
             report.step_s,
             args.out.display()
         );
-        println!(
+        outln!(
             "quantisation: direction error at most {:.3}°, {:.3}° on average; peak field \
              {:.2}/{:.2}/{:.2} mT, peak current {:.3}/{:.3}/{:.3} A (x/y/z)",
             report.angle_error_max_deg,

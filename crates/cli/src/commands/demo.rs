@@ -67,10 +67,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             jobs.push((map, label, params, out));
         }
     }
-    println!(
+    outln!(
         "| map | field | free pixels | solved | iterations | residual | solve s | streamlines reaching the target |"
     );
-    println!("|---|---|---:|---:|---:|---:|---:|---:|");
+    outln!("|---|---|---:|---:|---:|---:|---:|---:|");
     for (map, label, params, out) in jobs {
         let target = Target {
             position: map.target,
@@ -88,22 +88,22 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             0.0,
         )?;
         let s = r.streamlines.expect("streamlines were asked for");
-        println!(
+        outln!(
             "| {} | {} | {} | {} | {} | {:.1e} | {:.3} | {:.1} % of {} |",
             map.name,
             label,
-            r.free_nodes,
-            r.unknowns,
-            r.iterations,
-            r.residual,
-            r.timings.solve_s,
+            r.stats.free_nodes,
+            r.stats.unknowns,
+            r.stats.iterations,
+            r.stats.residual,
+            r.stats.timings.solve_s,
             100.0 * s.fraction,
             s.traced
         );
     }
-    println!();
+    outln!();
     steering(args)?;
-    println!(
+    outln!(
         "\nwrote the pictures, plans and reports to {}/ in {:.1} s (open */field.png, */reach.png, */*/swarm.gif)",
         args.out.display(),
         t0.elapsed().as_secs_f64()
@@ -142,8 +142,8 @@ fn steering(args: &DemoArgs) -> Result<()> {
         OutputDir::prepare(&dir, &["reach.png"], args.force)?;
         prepared.push((prep, dir, outs));
     }
-    println!("| scenario | policy | reached | steps to 90 % | steps to 100 % |");
-    println!("|---|---|---:|---:|---:|");
+    outln!("| scenario | policy | reached | steps to 90 % | steps to 100 % |");
+    outln!("|---|---|---:|---:|---:|");
     for (prep, dir, outs) in &prepared {
         let mut runs = Vec::new();
         for (name, out) in PolicySpec::names_for(Motion::Slide).iter().zip(outs) {
@@ -153,7 +153,7 @@ fn steering(args: &DemoArgs) -> Result<()> {
             write_run(prep, &run, out, true)?;
             let r = &run.report;
             let opt = |v: Option<usize>| v.map_or("never".to_string(), |s| s.to_string());
-            println!(
+            outln!(
                 "| {} | {} | {:.1} % | {} | {} |",
                 r.scenario,
                 r.policy,
@@ -170,7 +170,7 @@ fn steering(args: &DemoArgs) -> Result<()> {
             &refs,
         )?;
     }
-    println!();
+    outln!();
     paper_rig(args, prepared.into_iter().map(|(p, _, _)| p).collect())
 }
 
@@ -185,7 +185,7 @@ fn paper_rig(args: &DemoArgs, prepared: Vec<crate::scenario::Prepared>) -> Resul
         no_gif: true,
         json: false,
     };
-    println!(
+    outln!(
         "paper-rig robots (losses by sticking, speed spread, Brownian motion), {TRIALS} trials:"
     );
     for mut prep in prepared {
@@ -197,7 +197,8 @@ fn paper_rig(args: &DemoArgs, prepared: Vec<crate::scenario::Prepared>) -> Resul
         };
         // The preset reproduces the paper's numbers with the paper's policy.
         let mean_shift = PolicySpec::from_name("mean-shift")?;
-        super::trials::run_policies(&prep, &[mean_shift], TRIALS, &out)?;
+        let outs = super::trials::prepare_outputs(&out, ["mean-shift"].into_iter(), false)?;
+        super::trials::run_policies(&prep, &[mean_shift], TRIALS, &out, outs)?;
     }
     Ok(())
 }

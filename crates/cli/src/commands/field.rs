@@ -7,7 +7,7 @@ use anyhow::Result;
 use serde::Serialize;
 use swarmsteer_core::field::reach_fraction;
 use swarmsteer_core::{
-    Boundary, Field, FieldParams, FieldSolver, Grid2, Pde, Sampling, SolverKind, Target,
+    Boundary, Field, FieldParams, FieldSolver, FieldStats, Grid2, Pde, Sampling, SolverKind, Target,
 };
 use swarmsteer_io::{
     FieldView, LoadOptions, RenderOptions, load_map, render_field, save_png, write_npy_f64,
@@ -32,26 +32,19 @@ pub struct StreamlineReport {
     pub fraction: f64,
 }
 
-/// Stage timings of `field`, seconds.
+/// The stages of `field` outside the core's solve, seconds (the core's stages are in
+/// [`FieldStats::timings`]).
 #[derive(Debug, Clone, Copy, Serialize, Default)]
 pub struct FieldTimings {
     /// Reading the map.
     pub load_s: f64,
-    /// Preparing the map (rings, multigrid hierarchy).
-    pub prepare_s: f64,
-    /// Intrinsic distance.
-    pub distance_s: f64,
-    /// Solving for φ.
-    pub solve_s: f64,
-    /// Directions.
-    pub gradient_s: f64,
     /// Writing arrays and the picture.
     pub write_s: f64,
     /// Everything.
     pub total_s: f64,
 }
 
-/// The JSON report of `field`.
+/// The JSON report of `field`: the core's [`FieldStats`] and what the command adds.
 #[derive(Debug, Clone, Serialize)]
 pub struct FieldReport {
     /// Map path or built-in name.
@@ -60,26 +53,10 @@ pub struct FieldReport {
     pub width: usize,
     /// Map height in pixels.
     pub height: usize,
-    /// Pixels.
-    pub nodes: usize,
-    /// Free pixels.
-    pub free_nodes: usize,
-    /// Pixels solved for.
-    pub unknowns: usize,
-    /// Pixels with prescribed φ (boundary rings, target).
-    pub fixed_nodes: usize,
-    /// Target pixels.
-    pub target_nodes: usize,
-    /// Free pixels not connected to the target.
-    pub unreachable_nodes: usize,
-    /// Relative residual of the solve.
-    pub residual: f64,
-    /// Solver iterations.
-    pub iterations: usize,
-    /// Solver.
-    pub solver: &'static str,
-    /// Multigrid levels.
-    pub levels: usize,
+    /// The solve: nodes, unknowns, residual, iterations, solver, whether the
+    /// tolerance was met, stage timings.
+    #[serde(flatten)]
+    pub stats: FieldStats,
     /// Interior equation.
     pub pde: Pde,
     /// Boundary values.
@@ -100,8 +77,50 @@ pub struct FieldReport {
     pub streamlines: Option<StreamlineReport>,
     /// Files written.
     pub outputs: Vec<String>,
-    /// Stage timings.
+    /// Load, write and total time (merged into `timings` by [`FieldReport::to_json`]).
+    #[serde(skip)]
     pub timings: FieldTimings,
+}
+
+impl FieldReport {
+    /// The report as JSON, with the command's stage timings (`load_s`, `write_s`,
+    /// `total_s`) beside the core's in `timings`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut v = serde_json::to_value(self).unwrap_or_default();
+        if let (Some(t), Ok(serde_json::Value::Object(extra))) = (
+            v.get_mut("timings").and_then(|t| t.as_object_mut()),
+            serde_json::to_value(self.timings),
+        ) {
+            t.extend(extra);
+        }
+        v
+    }
+}
+
+/// Bytes a field of `pixels` pixels needs with `params` (map, grid rings, solver
+/// hierarchy, φ, δ, directions, picture): peak memory of `field` on an all-free
+/// 1024² map was 213 B per pixel (biharmonic, multigrid), 190 B (harmonic) and
+/// 910 B (harmonic, direct); these are rounded up, and the biharmonic direct solve,
+/// whose factor fills in more, is taken as three times the harmonic one.
+pub fn field_bytes(pixels: u64, params: &FieldParams) -> u64 {
+    let per_pixel = match (params.solver, params.pde) {
+        (SolverKind::Multigrid, _) => 250,
+        (SolverKind::Direct, Pde::Harmonic) => 1_000,
+        (SolverKind::Direct, Pde::Biharmonic) => 3_000,
+    };
+    pixels.saturating_mul(per_pixel)
+}
+
+/// Refuse a map whose field would need more memory than the limit, from its size
+/// alone (before it is decoded).
+pub fn check_map_size(path: &Path, params: &FieldParams) -> Result<()> {
+    if let Some((w, h)) = swarmsteer_io::map_size(path)? {
+        crate::output::check_memory(
+            || format!("the field of the {w}×{h} map '{}'", path.display()),
+            field_bytes(w as u64 * h as u64, params),
+        )?;
+    }
+    Ok(())
 }
 
 /// Read a map file into a grid.
@@ -116,7 +135,21 @@ pub fn read_map(path: &Path, args: &MapArgs) -> Result<Grid2> {
         threshold: args.threshold,
         invert: args.invert,
     };
+    // Before decoding: a huge image fails here, in a moment, not after the decoder
+    // and the solver have taken all memory.
+    check_map_size(path, &FieldParams::default())?;
     let map = load_map(path, &opts)?;
+    crate::output::check_memory(
+        || {
+            format!(
+                "the field of the {}×{} map '{}'",
+                map.width,
+                map.height,
+                path.display()
+            )
+        },
+        field_bytes(map.free.len() as u64, &FieldParams::default()),
+    )?;
     Grid2::new([map.width, map.height], &map.free)
         .map_err(|e| anyhow::anyhow!("map '{}': {e}", path.display()))
 }
@@ -153,10 +186,13 @@ pub fn write_outputs(
     let dist = field.distance_array();
     let dir = field.direction_array();
     let flat: Vec<f64> = dir.iter().flatten().copied().collect();
+    // Everything that can fail for a reason other than the disk comes first, so a
+    // bad option writes nothing; each file is then written whole or not at all.
+    let img = picture(field, &phi, &dir, render)?;
+    out.create()?;
     write_npy_f64(&out.file("phi.npy"), &[h, w], &phi)?;
     write_npy_f64(&out.file("distance.npy"), &[h, w], &dist)?;
     write_npy_f64(&out.file("direction.npy"), &[h, w, 2], &flat)?;
-    let img = picture(field, &phi, &dir, render)?;
     save_png(&out.file("field.png"), &img)?;
     Ok(FIELD_FILES
         .iter()
@@ -204,6 +240,10 @@ pub fn compute(
 ) -> Result<(Field<2>, FieldReport)> {
     let t0 = Instant::now();
     let [width, height] = grid.shape();
+    crate::output::check_memory(
+        || format!("the field of the {width}×{height} map '{name}'"),
+        field_bytes(width as u64 * height as u64, &params),
+    )?;
     let solver = FieldSolver::new(grid, params.clone())?;
     let field = solver.solve(&target)?;
     let lines = streamlines.map(|stride| {
@@ -222,7 +262,6 @@ pub fn compute(
     let tw = Instant::now();
     let outputs = write_outputs(&field, out, render)?;
     let write_s = tw.elapsed().as_secs_f64();
-    let st = field.stats();
     let max_distance_px = field
         .distance_array()
         .into_iter()
@@ -232,16 +271,7 @@ pub fn compute(
         map: name.to_string(),
         width,
         height,
-        nodes: st.nodes,
-        free_nodes: st.free_nodes,
-        unknowns: st.unknowns,
-        fixed_nodes: st.fixed_nodes,
-        target_nodes: st.target_nodes,
-        unreachable_nodes: st.unreachable_nodes,
-        residual: st.residual,
-        iterations: st.iterations,
-        solver: st.solver,
-        levels: st.levels,
+        stats: field.stats().clone(),
         pde: params.pde,
         boundary: params.boundary,
         geodesic_guard_deg: params.geodesic_guard_deg,
@@ -254,10 +284,6 @@ pub fn compute(
         outputs,
         timings: FieldTimings {
             load_s,
-            prepare_s: st.timings.prepare_s,
-            distance_s: st.timings.distance_s,
-            solve_s: st.timings.solve_s,
-            gradient_s: st.timings.gradient_s,
             write_s,
             total_s: load_s + t0.elapsed().as_secs_f64(),
         },
@@ -274,24 +300,17 @@ pub fn run(all: &FieldArgs) -> Result<()> {
         radius: args.target_radius,
     };
     let params = params(args);
-    // Check cheap things before reading the map or touching the output folder.
+    // The flags were checked as the command line was read; the map's size is checked
+    // before it is decoded, and the output folder before the solve.
     params.validate()?;
-    if !(args.target_radius.is_finite() && args.target_radius >= 0.0) {
-        anyhow::bail!(
-            "--target-radius must be a finite number ≥ 0, found {}",
-            args.target_radius
-        );
-    }
-    if all.streamlines == Some(0) {
-        anyhow::bail!("--streamlines must be at least 1");
-    }
+    check_map_size(&all.map, &params)?;
+    let out = OutputDir::prepare(&all.out, &FIELD_FILES, all.force)?;
     let grid = read_map(&all.map, &args.map_args)?;
     let load_s = t0.elapsed().as_secs_f64();
     // Fail on a bad target before creating any output.
     target
         .nodes(&grid)
         .map_err(|e| anyhow::anyhow!("map '{}': {e}", all.map.display()))?;
-    let out = OutputDir::prepare(&all.out, &FIELD_FILES, all.force)?;
     let render = RenderOptions {
         scale: all.scale,
         isocurves: all.isocurves,
@@ -309,47 +328,69 @@ pub fn run(all: &FieldArgs) -> Result<()> {
         &render,
         load_s,
     )?;
-    if report.unreachable_nodes > 0 {
+    if report.stats.unreachable_nodes > 0 {
         eprintln!(
             "warning: {} free pixels are not connected to the target; they are NaN in the outputs",
-            report.unreachable_nodes
+            report.stats.unreachable_nodes
         );
     }
+    warn_unconverged(
+        report.stats.converged,
+        report.stats.residual,
+        report.stats.tolerance,
+    );
     if all.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report.to_json())?);
     } else {
-        print_summary(&report);
+        print_summary(&report)?;
     }
     Ok(())
 }
 
+/// Say so on stderr when the solver stopped short of its tolerance.
+pub fn warn_unconverged(converged: bool, residual: f64, tolerance: f64) {
+    if !converged {
+        eprintln!(
+            "warning: the solver stopped at relative residual {residual:.3e}, short of the \
+             tolerance {tolerance:.1e} (the iteration limit or rounding); the field is kept"
+        );
+    }
+}
+
 /// A few human-readable lines about a field.
-pub fn print_summary(r: &FieldReport) {
-    println!(
+pub fn print_summary(r: &FieldReport) -> Result<()> {
+    outln!(
         "{}: {}×{} pixels, {} free, {} solved for ({} {:?} / {:?}), residual {:.1e} after {} iterations",
         r.map,
         r.width,
         r.height,
-        r.free_nodes,
-        r.unknowns,
-        r.solver,
+        r.stats.free_nodes,
+        r.stats.unknowns,
+        r.stats.solver,
         r.pde,
         r.boundary,
-        r.residual,
-        r.iterations
+        r.stats.residual,
+        r.stats.iterations
     );
     if let Some(s) = r.streamlines {
-        println!(
+        outln!(
             "streamlines: {} of {} reach the target ({:.1} %)",
             s.reached,
             s.traced,
             100.0 * s.fraction
         );
     }
-    let t = r.timings;
-    println!(
+    let (t, c) = (r.timings, r.stats.timings);
+    outln!(
         "time: load {:.3} s, prepare {:.3} s, distance {:.3} s, solve {:.3} s, gradient {:.3} s, write {:.3} s, total {:.3} s",
-        t.load_s, t.prepare_s, t.distance_s, t.solve_s, t.gradient_s, t.write_s, t.total_s
+        t.load_s,
+        c.prepare_s,
+        c.distance_s,
+        c.solve_s,
+        c.gradient_s,
+        t.write_s,
+        t.total_s
     );
-    println!("wrote {}", r.outputs.join(", "));
+    outln!("wrote {}", r.outputs.join(", "));
+    Ok(())
 }

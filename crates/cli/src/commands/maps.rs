@@ -48,7 +48,7 @@ pub fn run(args: &MapsArgs) -> Result<()> {
     save_map_png(&common.out, &image)?;
     let free = map.canvas.free_count();
     if !common.json {
-        println!(
+        outln!(
             "wrote {} ({}, {}×{}, {} free pixels, {} tips, target ({}, {}); generated in {:.3} s)",
             common.out.display(),
             map.name,
@@ -68,7 +68,7 @@ pub fn run(args: &MapsArgs) -> Result<()> {
                 RobotsArg::Tips => "at the tips",
                 RobotsArg::Uniform => "uniform over the free pixels",
             };
-            println!("wrote {} ({} robots {place})", path.display(), common.count);
+            outln!("wrote {} ({} robots {place})", path.display(), common.count);
         }
     }
     if common.json {
@@ -84,7 +84,7 @@ pub fn run(args: &MapsArgs) -> Result<()> {
             "scenario": common.scenario,
             "generate_s": generate_s,
         });
-        println!("{summary}");
+        outln!("{summary}");
     }
     Ok(())
 }

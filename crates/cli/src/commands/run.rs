@@ -1,10 +1,9 @@
 //! `swarmsteer run` and `swarmsteer replay`: simulate a scenario under a policy or a
 //! saved plan, and write the plan, the report and the pictures.
 
-use std::io::Write as _;
 use std::path::Path;
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Result, anyhow, bail};
 use serde::Serialize;
 use swarmsteer_core::actuation::{Actuator, CoilPlan, TimeContext};
 use swarmsteer_core::sim::{
@@ -16,9 +15,9 @@ use swarmsteer_io::{
     write_swarm_gif,
 };
 
-use crate::cli::{ArrivalArg, ReplayArgs, RunArgs, SimOverrides, TrialArgs};
-use crate::output::OutputDir;
-use crate::scenario::{Prepared, prepare};
+use crate::cli::{ReplayArgs, RunArgs, SimOverrides, TrialArgs};
+use crate::output::{OutputDir, UsageError};
+use crate::scenario::{Prepared, RobotSource, load};
 
 /// The report of one run (`report.json`).
 #[derive(Debug, Clone, Serialize)]
@@ -77,27 +76,38 @@ pub struct RunReport {
     /// The coil commands, when the scenario has an `[actuator]` section.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub coils: Option<super::coils::CoilsReport>,
+    /// Why the plan could not be turned into coil commands, when it could not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coils_error: Option<String>,
 }
 
 /// Apply a `--preset` (robot model and its Brownian σ, which replaces the scenario's
 /// `noise`; the scenario's `[robots]` keys still apply) and then the command-line
-/// overrides to the scenario's settings.
-pub fn apply_model(prep: &mut Prepared, o: &SimOverrides, t: &TrialArgs) -> Result<()> {
+/// overrides to the scenario's settings. A combination the settings do not allow
+/// (e.g. grid motion with 6 directions) is a malformed command line.
+pub fn apply_model(
+    sim: &mut SimParams,
+    robots: &RobotSource,
+    o: &SimOverrides,
+    t: &TrialArgs,
+) -> Result<()> {
     if let Some(name) = &t.preset {
         // The command line wins over the file: the preset's Brownian σ replaces the
         // scenario's `noise` (`--noise` overrides it in turn).
-        let (model, _) = prep.robots.resolve(Some(name))?;
-        prep.sim.robots = model;
-        prep.sim.noise = swarmsteer_core::sim::Preset::named(name)?.noise;
+        let (model, _) = robots.resolve(Some(name))?;
+        sim.robots = model;
+        sim.noise = swarmsteer_core::sim::Preset::named(name)?.noise;
     }
-    if t.trials == Some(0) {
-        bail!("--trials must be at least 1");
-    }
-    apply_overrides(&mut prep.sim, o)
+    apply_overrides(sim, o)?;
+    Ok(())
 }
 
 /// Apply command-line overrides to the scenario's settings.
+///
+/// # Errors
+/// A [`UsageError`] when the result is not a valid setting.
 pub fn apply_overrides(sim: &mut SimParams, o: &SimOverrides) -> Result<()> {
+    let scenario = sim.clone();
     if let Some(n) = o.noise {
         sim.noise = n;
     }
@@ -105,10 +115,7 @@ pub fn apply_overrides(sim: &mut SimParams, o: &SimOverrides) -> Result<()> {
         sim.seed = s;
     }
     if let Some(a) = o.arrival {
-        sim.arrival = match a {
-            ArrivalArg::Absorb => Arrival::Absorb,
-            ArrivalArg::Continue => Arrival::Continue,
-        };
+        sim.arrival = a.arrival();
     }
     if let Some(d) = o.directions {
         sim.directions = Some(d);
@@ -119,7 +126,13 @@ pub fn apply_overrides(sim: &mut SimParams, o: &SimOverrides) -> Result<()> {
     if let Some(m) = o.max_steps {
         sim.max_steps = m;
     }
-    sim.validate()?;
+    if let Err(e) = sim.validate() {
+        // Say whether the flags or the scenario are at fault.
+        if scenario.validate().is_ok() {
+            return Err(UsageError(format!("the command line's settings: {e}")).into());
+        }
+        return Err(e.into());
+    }
     Ok(())
 }
 
@@ -136,7 +149,9 @@ pub struct Simulated {
 }
 
 /// Turn the run's plan into coil commands when the scenario has an `[actuator]`
-/// section (an error names the step and the axis of a command beyond the limits).
+/// section. A plan the rig cannot play (a command beyond the limits, a field that
+/// misses the plan's direction) is returned as the error, naming the step and the
+/// axis; the run itself is kept.
 pub fn attach_coils(prep: &Prepared, run: &mut Simulated) -> Result<()> {
     let Some(params) = &prep.actuator else {
         return Ok(());
@@ -150,6 +165,10 @@ pub fn attach_coils(prep: &Prepared, run: &mut Simulated) -> Result<()> {
         },
     )?;
     let plan: Vec<[f64; 2]> = run.outcome.steps.iter().map(|s| s.direction).collect();
+    crate::output::check_memory(
+        || format!("the coil plan of {} steps", plan.len()),
+        actuator.estimated_bytes(plan.len()),
+    )?;
     let coils = actuator
         .plan(&plan)
         .map_err(|e| anyhow!("{} plan of '{}': {e}", run.report.policy, prep.name))?;
@@ -282,6 +301,7 @@ pub fn simulate_run(
         directions: sim.directions,
         robots: sim.robots,
         coils: None,
+        coils_error: None,
     };
     Ok(Simulated {
         outcome,
@@ -291,77 +311,16 @@ pub fn simulate_run(
     })
 }
 
-/// Write `plan.csv`: `step,angle_rad,ux,uy`.
+/// Write `plan.csv` (see [`swarmsteer_io::plan`]).
 pub fn write_plan(path: &Path, steps: &[StepRecord<2>]) -> Result<()> {
-    let mut out = std::io::BufWriter::new(
-        std::fs::File::create(path)
-            .with_context(|| format!("cannot create '{}'", path.display()))?,
-    );
-    writeln!(out, "step,angle_rad,ux,uy")?;
-    for (i, s) in steps.iter().enumerate() {
-        let [ux, uy] = s.direction;
-        writeln!(out, "{i},{},{ux},{uy}", uy.atan2(ux))?;
-    }
-    out.flush()?;
-    Ok(())
+    let plan: Vec<[f64; 2]> = steps.iter().map(|s| s.direction).collect();
+    Ok(swarmsteer_io::write_plan(path, &plan)?)
 }
 
-/// Read a plan written by [`write_plan`] (the `ux,uy` columns; a zero vector means
-/// no field at that step).
+/// Read a plan written by [`write_plan`], every column checked (see
+/// [`swarmsteer_io::plan`]).
 pub fn read_plan(path: &Path) -> Result<Vec<[f64; 2]>> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read plan '{}'", path.display()))?;
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    match lines.next() {
-        Some((_, h)) if h.trim() == "step,angle_rad,ux,uy" => {}
-        _ => bail!(
-            "plan '{}': the first line must be the header 'step,angle_rad,ux,uy'",
-            path.display()
-        ),
-    }
-    let mut plan = Vec::new();
-    for (n, line) in lines {
-        let cols: Vec<&str> = line.split(',').map(str::trim).collect();
-        if cols.len() != 4 {
-            bail!(
-                "plan '{}' line {}: expected 4 columns, found {}",
-                path.display(),
-                n + 1,
-                cols.len()
-            );
-        }
-        let num = |i: usize, what: &str| -> Result<f64> {
-            cols[i]
-                .parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    anyhow!(
-                        "plan '{}' line {}: {what} '{}' is not a finite number",
-                        path.display(),
-                        n + 1,
-                        cols[i]
-                    )
-                })
-        };
-        let (ux, uy) = (num(2, "ux")?, num(3, "uy")?);
-        let norm = ux.hypot(uy);
-        if norm > 1.0 + 1e-6 {
-            bail!(
-                "plan '{}' line {}: direction ({ux}, {uy}) is longer than a unit vector",
-                path.display(),
-                n + 1
-            );
-        }
-        plan.push([ux, uy]);
-    }
-    if plan.is_empty() {
-        bail!("plan '{}' has no steps", path.display());
-    }
-    Ok(plan)
+    Ok(swarmsteer_io::read_plan(path)?)
 }
 
 /// Files of one run.
@@ -369,11 +328,9 @@ pub const RUN_FILES: [&str; 4] = ["plan.csv", "report.json", "swarm.gif", "coils
 
 /// Write a run's plan, report and animation into `out`.
 pub fn write_run(prep: &Prepared, run: &Simulated, out: &OutputDir, gif: bool) -> Result<()> {
+    out.create()?;
     write_plan(&out.file("plan.csv"), &run.outcome.steps)?;
-    std::fs::write(
-        out.file("report.json"),
-        serde_json::to_string_pretty(&run.report)? + "\n",
-    )?;
+    write_json(&out.file("report.json"), &run.report)?;
     if gif {
         write_gif(prep, run, &out.file("swarm.gif"))?;
     }
@@ -381,6 +338,14 @@ pub fn write_run(prep: &Prepared, run: &Simulated, out: &OutputDir, gif: bool) -
         super::coils::write_coils(&out.file("coils.csv"), coils)?;
     }
     Ok(())
+}
+
+/// Write `value` as pretty JSON, whole or not at all.
+pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
+    let text = serde_json::to_string_pretty(value)? + "\n";
+    Ok(swarmsteer_io::write_atomic(path, |w| {
+        w.write_all(text.as_bytes())
+    })?)
 }
 
 /// Write the animation of a run over the field picture.
@@ -424,14 +389,14 @@ pub fn write_reach_plot(path: &Path, title: &str, runs: &[&Simulated]) -> Result
     Ok(())
 }
 
-fn print_table(reports: &[RunReport]) {
-    println!(
+fn print_table(reports: &[RunReport]) -> Result<()> {
+    outln!(
         "| scenario | policy | reached | steps to 50 % | steps to 90 % | steps to 100 % | ms/step |"
     );
-    println!("|---|---|---:|---:|---:|---:|---:|");
+    outln!("|---|---|---:|---:|---:|---:|---:|");
     let opt = |v: Option<usize>| v.map_or("never".to_string(), |s| s.to_string());
     for r in reports {
-        println!(
+        outln!(
             "| {} | {} | {}/{} ({:.1} %) | {} | {} | {} | {:.3} |",
             r.scenario,
             r.policy,
@@ -444,40 +409,51 @@ fn print_table(reports: &[RunReport]) {
             r.per_step_ms
         );
     }
+    Ok(())
 }
 
 /// Run `swarmsteer run`.
 pub fn run(args: &RunArgs) -> Result<()> {
-    let mut prep = prepare(&args.scenario)?;
-    apply_model(&mut prep, &args.sim, &args.trials)?;
-    if !prep.policy_given {
-        prep.policy = PolicySpec::default_for(prep.sim.motion);
+    // Everything that does not need the map is checked first: the scenario, the
+    // overrides, the policies, the output folders and the memory.
+    let mut loaded = load(&args.scenario)?;
+    apply_model(&mut loaded.sim, &loaded.robots, &args.sim, &args.trials)?;
+    if !loaded.policy_given {
+        loaded.policy = PolicySpec::default_for(loaded.sim.motion);
     }
     let policies: Vec<PolicySpec> = match args.policy.as_deref() {
-        None => vec![prep.policy.clone()],
-        Some("all") => PolicySpec::names_for(prep.sim.motion)
+        None => vec![loaded.policy.clone()],
+        Some("all") => PolicySpec::names_for(loaded.sim.motion)
             .iter()
             .map(|n| {
-                if *n == prep.policy.name() {
-                    Ok(prep.policy.clone())
+                if *n == loaded.policy.name() {
+                    Ok(loaded.policy.clone())
                 } else {
                     PolicySpec::from_name(n)
                 }
             })
             .collect::<Result<_, _>>()?,
-        Some(name) => vec![if name == prep.policy.name() {
-            prep.policy.clone()
+        Some(name) => vec![if name == loaded.policy.name() {
+            loaded.policy.clone()
         } else {
             PolicySpec::from_name(name)?
         }],
     };
     if let Some(n) = args.trials.trials {
-        return super::trials::run_policies(&prep, &policies, n, &args.output);
+        loaded.check_memory(rayon::current_num_threads().min(n))?;
+        let outs = super::trials::prepare_outputs(
+            &args.output,
+            policies.iter().map(|p| p.name()),
+            policies.len() > 1,
+        )?;
+        let prep = loaded.build()?;
+        return super::trials::run_policies(&prep, &policies, n, &args.output, outs);
     }
-    let gif = prep.output.gif && !args.output.no_gif;
+    loaded.check_memory(1)?;
     let several = policies.len() > 1;
-    // Check the output folders before the (possibly long) runs.
-    let outs: Option<Vec<OutputDir>> = match &args.output.out {
+    // Check the output folders before the (possibly long) runs; they are made only
+    // when there is something to write.
+    let outs: Option<(OutputDir, Vec<OutputDir>)> = match &args.output.out {
         None => None,
         Some(dir) => {
             let mut v = Vec::new();
@@ -489,20 +465,31 @@ pub fn run(args: &RunArgs) -> Result<()> {
                 };
                 v.push(OutputDir::prepare(&d, &RUN_FILES, args.output.force)?);
             }
-            OutputDir::prepare(dir, &["reach.png"], args.output.force)?;
-            Some(v)
+            Some((
+                OutputDir::prepare(dir, &["reach.png"], args.output.force)?,
+                v,
+            ))
         }
     };
+    let prep = loaded.build()?;
+    let gif = prep.output.gif && !args.output.no_gif;
     let mut runs = Vec::new();
-    for p in &policies {
+    let mut coil_errors = Vec::new();
+    for (k, p) in policies.iter().enumerate() {
         let mut r = simulate_run(&prep, &prep.sim, Some(p), None, prep.output.frames)?;
-        attach_coils(&prep, &mut r)?;
+        // The plan exists: check it against the actuator now, and keep the plan and
+        // the report whatever the coils say.
+        if let Err(e) = attach_coils(&prep, &mut r) {
+            r.report.coils_error = Some(format!("{e:#}"));
+            coil_errors.push(e);
+        }
+        if let Some((_, outs)) = &outs {
+            write_run(&prep, &r, &outs[k], gif)?;
+        }
         runs.push(r);
     }
-    if let (Some(outs), Some(dir)) = (&outs, &args.output.out) {
-        for (r, o) in runs.iter().zip(outs) {
-            write_run(&prep, r, o, gif)?;
-        }
+    if let (Some((top, _)), Some(dir)) = (&outs, &args.output.out) {
+        top.create()?;
         let refs: Vec<&Simulated> = runs.iter().collect();
         write_reach_plot(
             &dir.join("reach.png"),
@@ -518,16 +505,24 @@ pub fn run(args: &RunArgs) -> Result<()> {
         } else {
             serde_json::to_value(&reports[0])?
         };
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        print_table(&reports);
+        print_table(&reports)?;
         if let Some(dir) = &args.output.out {
-            println!(
+            outln!(
                 "wrote plans, reports{} and reach.png to {}",
                 if gif { ", animations" } else { "" },
                 dir.display()
             );
         }
+    }
+    if let Some(first) = coil_errors.into_iter().next() {
+        let kept = if args.output.out.is_some() {
+            "plan.csv and report.json were written, coils.csv was not"
+        } else {
+            "no coil file made"
+        };
+        return Err(first.context(format!("the plan cannot be played on the rig ({kept})")));
     }
     Ok(())
 }
@@ -543,16 +538,29 @@ fn warn_unreachable(reports: &[RunReport]) {
 
 /// Run `swarmsteer replay`.
 pub fn replay(args: &ReplayArgs) -> Result<()> {
-    let mut prep = prepare(&args.scenario)?;
-    apply_model(&mut prep, &args.sim, &args.trials)?;
     let plan = read_plan(&args.plan)?;
-    if args.sim.max_steps.is_none() {
-        prep.sim.max_steps = plan.len();
+    let mut loaded = load(&args.scenario)?;
+    apply_model(&mut loaded.sim, &loaded.robots, &args.sim, &args.trials)?;
+    // The step limit is the scenario's (or --max-steps); a shorter plan ends sooner.
+    if plan.len() > loaded.sim.max_steps {
+        eprintln!(
+            "warning: the plan has {} steps; only the first {} are replayed (max_steps{})",
+            plan.len(),
+            loaded.sim.max_steps,
+            if args.sim.max_steps.is_some() {
+                " from --max-steps"
+            } else {
+                " of the scenario; --max-steps to change it"
+            }
+        );
     }
     if let Some(n) = args.trials.trials {
-        return super::trials::run_plan(&prep, &plan, n, &args.output);
+        loaded.check_memory(rayon::current_num_threads().min(n))?;
+        let outs = super::trials::prepare_outputs(&args.output, ["replay"].into_iter(), false)?;
+        let prep = loaded.build()?;
+        return super::trials::run_plan(&prep, &plan, n, &args.output, outs);
     }
-    let gif = prep.output.gif && !args.output.no_gif;
+    loaded.check_memory(1)?;
     let out = match &args.output.out {
         Some(d) => Some(OutputDir::prepare(
             d,
@@ -561,12 +569,12 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
         )?),
         None => None,
     };
+    let prep = loaded.build()?;
+    let gif = prep.output.gif && !args.output.no_gif;
     let run = simulate_run(&prep, &prep.sim, None, Some(&plan), prep.output.frames)?;
     if let Some(out) = &out {
-        std::fs::write(
-            out.file("report.json"),
-            serde_json::to_string_pretty(&run.report)? + "\n",
-        )?;
+        out.create()?;
+        write_json(&out.file("report.json"), &run.report)?;
         if gif {
             write_gif(&prep, &run, &out.file("swarm.gif"))?;
         }
@@ -578,9 +586,9 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
     }
     warn_unreachable(std::slice::from_ref(&run.report));
     if args.output.json {
-        println!("{}", serde_json::to_string_pretty(&run.report)?);
+        outln!("{}", serde_json::to_string_pretty(&run.report)?);
     } else {
-        print_table(std::slice::from_ref(&run.report));
+        print_table(std::slice::from_ref(&run.report))?;
     }
     Ok(())
 }

@@ -154,9 +154,8 @@ pub fn run_policies(
     policies: &[PolicySpec],
     n: usize,
     output: &RunOutput,
+    outs: Option<Vec<OutputDir>>,
 ) -> Result<()> {
-    let several = policies.len() > 1;
-    let outs = prepare_outputs(output, policies.iter().map(|p| p.name()), several)?;
     let bar = progress(n * policies.len());
     let mut all = Vec::new();
     for p in policies {
@@ -167,15 +166,22 @@ pub fn run_policies(
 }
 
 /// Run the trials of a fixed plan (open loop) and write / print the results.
-pub fn run_plan(prep: &Prepared, plan: &[[f64; 2]], n: usize, output: &RunOutput) -> Result<()> {
-    let outs = prepare_outputs(output, ["replay"].into_iter(), false)?;
+pub fn run_plan(
+    prep: &Prepared,
+    plan: &[[f64; 2]],
+    n: usize,
+    output: &RunOutput,
+    outs: Option<Vec<OutputDir>>,
+) -> Result<()> {
     let bar = progress(n);
     let s = series(prep, "replay", TrialDriver::Plan(plan), n, &bar)?;
     bar.finish_and_clear();
     finish(prep, &[s], outs, output, "replayed plan")
 }
 
-fn prepare_outputs<'a>(
+/// Check the output folders of a series (one per policy with `several`) before it
+/// runs; nothing is created yet.
+pub fn prepare_outputs<'a>(
     output: &RunOutput,
     names: impl Iterator<Item = &'a str>,
     several: bool,
@@ -201,11 +207,10 @@ fn finish(
 ) -> Result<()> {
     if let (Some(outs), Some(dir)) = (&outs, &output.out) {
         for (s, o) in all.iter().zip(outs) {
-            std::fs::write(
-                o.file("trials.json"),
-                serde_json::to_string_pretty(&s.report)? + "\n",
-            )?;
+            o.create()?;
+            super::run::write_json(&o.file("trials.json"), &s.report)?;
         }
+        std::fs::create_dir_all(dir)?;
         let title = format!(
             "{}: {what}, mean and 5 to 95 % band over {} trials",
             prep.name,
@@ -220,11 +225,11 @@ fn finish(
         } else {
             serde_json::to_value(reports[0])?
         };
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        print_table(&reports);
+        print_table(&reports)?;
         if let Some(dir) = &output.out {
-            println!("wrote trials.json and reach.png to {}", dir.display());
+            outln!("wrote trials.json and reach.png to {}", dir.display());
         }
     }
     Ok(())
@@ -247,11 +252,11 @@ fn write_band_plot(path: &Path, title: &str, all: &[TrialSeries]) -> Result<()> 
     Ok(())
 }
 
-fn print_table(reports: &[&TrialsReport]) {
-    println!(
+fn print_table(reports: &[&TrialsReport]) -> Result<()> {
+    outln!(
         "| scenario | policy | trials | reached (mean ± std) | reached p5 | steps to 90 % (mean ± std) | steps to 90 % p5 | trials reaching 90 % | stuck |"
     );
-    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|");
+    outln!("|---|---|---:|---:|---:|---:|---:|---:|---:|");
     for r in reports {
         let f = &r.reached_fraction;
         let steps = r.steps_to_90.map_or_else(
@@ -263,7 +268,7 @@ fn print_table(reports: &[&TrialsReport]) {
                 )
             },
         );
-        println!(
+        outln!(
             "| {} | {} | {} | {:.1} ± {:.1} % | {:.1} % | {} | {} | {}/{} | {:.1} % |",
             r.scenario,
             r.policy,
@@ -278,4 +283,5 @@ fn print_table(reports: &[&TrialsReport]) {
             100.0 * r.stuck_fraction.mean
         );
     }
+    Ok(())
 }
