@@ -203,3 +203,98 @@ pub fn run(args: &CoilsArgs) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    //! Property tests of the coil configuration: arbitrary bytes and wrong values never
+    //! panic; a configuration that is accepted gives commands within its limits.
+
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// A value for a coil key: right and wrong types, edge numbers.
+    fn value() -> impl Strategy<Value = String> {
+        prop_oneof![
+            prop::sample::select(vec![
+                "0", "-1", "1", "3.0", "5.0", "1e9", "1e-300", "nan", "inf", "-inf", "true",
+                "\"x\"", "[1, 2]", "[1.0, 0.5, 2.0]", "[0, 0, 0]", "100.0", "1e5", "1000000000",
+                "[[1, 0, 0], [0, 1, 0], [0, 0, 1]]", "[[0, 0, 0], [0, 0, 0], [0, 0, 0]]",
+                "[[1, 1, 0], [1, 1, 0], [0, 0, 1]]", "[[1, 1e-12, 0], [1, 1, 0], [0, 0, 1]]",
+            ])
+            .prop_map(str::to_string),
+            any::<f64>().prop_map(|v| format!("{v:?}")),
+            (-1e4f64..1e4).prop_map(|v| format!("{v:?}")),
+        ]
+    }
+
+    fn key() -> impl Strategy<Value = &'static str> {
+        prop::sample::select(vec![
+            "amplitude_mt",
+            "max_mt",
+            "resolution_mt",
+            "max_angle_error_deg",
+            "mapping.flip_x",
+            "mapping.flip_y",
+            "mapping.rotation_deg",
+            "mapping.matrix",
+            "oscillation.amplitude_mt",
+            "oscillation.frequency_hz",
+            "calibration.mt_per_a",
+            "calibration.matrix",
+            "calibration.current_limit_a",
+            "time.step_s",
+            "time.robot_speed_um_s",
+            "time.pixel_size_um",
+            "time.samples_per_step",
+            "bogus",
+        ])
+    }
+
+    /// Try a configuration text: parse, check, plan a few directions.
+    fn try_config(text: &str) -> Result<()> {
+        let params = parse_config(text, Path::new("c.toml"))?;
+        let a = Actuator::new(&params, TimeContext::default())?;
+        let plan: Vec<[f64; 2]> = (0..8)
+            .map(|k| {
+                let t = k as f64 * std::f64::consts::FRAC_PI_4;
+                [t.cos(), t.sin()]
+            })
+            .chain([[0.0, 0.0]])
+            .collect();
+        // Keep to small plans: the memory check is the caller's.
+        if a.estimated_bytes(plan.len()) > 64 << 20 {
+            return Ok(());
+        }
+        let coils = a.plan(&plan)?;
+        let limit = params.calibration.current_limit_a.map(|l| l.values());
+        for s in &coils.samples {
+            assert!(s.t_s.is_finite());
+            for k in 0..3 {
+                assert!(s.b_mt[k].is_finite() && s.i_a[k].is_finite(), "{s:?}");
+                assert!(s.b_mt[k].abs() <= params.max_mt * (1.0 + 1e-9), "{s:?}");
+                if let Some(l) = limit {
+                    assert!(s.i_a[k].abs() <= l[k] * (1.0 + 1e-9), "{s:?}");
+                }
+            }
+        }
+        assert!(coils.angle_error_max_deg <= params.max_angle_error_deg);
+        Ok(())
+    }
+
+    proptest! {
+        #[test]
+        fn coil_configs_from_arbitrary_bytes(bytes in prop::collection::vec(any::<u8>(), 0..300)) {
+            let _ = try_config(&String::from_utf8_lossy(&bytes));
+        }
+
+        #[test]
+        fn coil_configs_with_wrong_values(entries in prop::collection::vec((key(), value()), 0..8)) {
+            let text: String = entries.iter().map(|(k, v)| format!("{k} = {v}\n")).collect();
+            if let Err(e) = try_config(&text) {
+                let msg = format!("{e:#}");
+                prop_assert!(!msg.is_empty());
+            }
+        }
+    }
+}
