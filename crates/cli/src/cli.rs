@@ -218,6 +218,7 @@ COILS.toml (every key optional; these are the defaults):
   amplitude_mt = 3.0          # transport field
   max_mt = 10.0               # per coil axis
   resolution_mt = 0.1         # or [x, y, z]; 0 = no quantisation
+  max_angle_error_deg = 10.0  # a step whose field points further off is an error
   [mapping]                   # coil = M · image
   flip_x = false
   flip_y = false              # true for a coil frame with y up
@@ -228,7 +229,7 @@ COILS.toml (every key optional; these are the defaults):
   frequency_hz = 10.0
   [calibration]
   mt_per_a = 1.0              # or [x, y, z], or matrix = [[...], [...], [...]] (B = C·I)
-  current_limit_a = 5.0       # or [x, y, z]; none = unlimited
+  current_limit_a = 5.0       # or [x, y, z]; raise it for stronger amplifiers
   [time]
   step_s = 1.0                # or robot_speed_um_s with pixel_size_um (and step_px)
   samples_per_step = 1        # with an oscillation: 16 samples per period by default
