@@ -320,6 +320,18 @@ impl Loaded {
         crate::commands::field::check_map_size(&self.map, &self.field_params)
     }
 
+    /// Refuse `trials` runs whose step records (kept for the summary and the band
+    /// plot) would not fit the memory limit.
+    pub fn check_trials_memory(&self, trials: usize) -> Result<()> {
+        let per_step = std::mem::size_of::<swarmsteer_core::sim::StepRecord<2>>() as u64;
+        check_memory(
+            || format!("{trials} trials of up to {} steps", self.sim.max_steps),
+            (trials as u64)
+                .saturating_mul(self.sim.max_steps as u64)
+                .saturating_mul(per_step),
+        )
+    }
+
     /// Load the map, solve the field and place the robots.
     ///
     /// # Errors

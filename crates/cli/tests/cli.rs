@@ -1293,6 +1293,11 @@ fn requests_too_large_for_memory_are_refused_with_the_number() {
         &["run", many.to_str().unwrap()],
         &["1000000000 robots", "GB", "--max-memory"],
     );
+    let sc = small_scenario(dir.path(), "");
+    fails_with(
+        &["run", sc.to_str().unwrap(), "--trials", "1000000000"],
+        &["1000000000 trials of up to 900 steps", "--max-memory"],
+    );
     // The limit can be lifted: a smaller one refuses the usual scenario too.
     let sc = small_scenario(dir.path(), "");
     fails_with(

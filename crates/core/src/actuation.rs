@@ -134,6 +134,10 @@ impl Default for Calibration {
     }
 }
 
+/// The longest step, seconds (about 11 days): beyond it time stamps lose their
+/// precision.
+pub const MAX_STEP_S: f64 = 1e6;
+
 /// The default current limit per coil axis, A.
 pub const DEFAULT_CURRENT_LIMIT_A: f64 = 5.0;
 
@@ -190,6 +194,16 @@ impl Timing {
     /// # Errors
     /// Both or neither way given inconsistently, a missing pixel size, or bad values.
     pub fn step_seconds(&self, ctx: TimeContext) -> Result<f64, CoreError> {
+        let s = self.step_seconds_unchecked(ctx)?;
+        if !(s.is_finite() && s > 0.0 && s <= MAX_STEP_S) {
+            return Err(CoreError::Actuator(format!(
+                "time: a step of {s:e} s is not a duration between 0 and {MAX_STEP_S:e} s"
+            )));
+        }
+        Ok(s)
+    }
+
+    fn step_seconds_unchecked(&self, ctx: TimeContext) -> Result<f64, CoreError> {
         match (self.step_s, self.robot_speed_um_s) {
             (Some(_), Some(_)) => Err(CoreError::Actuator(
                 "time: give either `step_s` or `robot_speed_um_s`, not both".into(),
@@ -923,5 +937,18 @@ mod tests {
             ..t
         };
         assert!(both.step_seconds(ctx).is_err());
+        // A step that overflows, or lasts longer than time stamps can say, is refused.
+        let overflow = Timing {
+            robot_speed_um_s: Some(1.6e-309),
+            pixel_size_um: Some(3.3e71),
+            ..Timing::default()
+        };
+        let e = overflow.step_seconds(ctx).unwrap_err();
+        assert!(e.to_string().contains("not a duration"), "{e}");
+        let long = Timing {
+            step_s: Some(1e7),
+            ..Timing::default()
+        };
+        assert!(long.step_seconds(ctx).is_err());
     }
 }

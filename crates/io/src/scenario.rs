@@ -38,7 +38,8 @@
 //!   allowed with `points`.
 //!
 //! Integers may be written as integral floats (`4000.0`); a `null` value counts as a
-//! missing key.
+//! missing key. A key given twice in one object is an error (the TOML parser says so
+//! too), and a UTF-8 byte-order mark before the document is ignored.
 //!
 //! ```json
 //! {"name": "channel", "map": "channel.png", "target": [35, 255], "target_radius": 10,

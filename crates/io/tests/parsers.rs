@@ -20,8 +20,8 @@ fn lossy(bytes: &[u8]) -> String {
 /// Cells, separators and noise that a CSV map might hold.
 fn csv_token() -> impl Strategy<Value = &'static str> {
     prop::sample::select(vec![
-        "0", "1", "0", "1", "0", "1", ",", ",", ";", " ", "\t", "\n", "\n", "\r\n", "#", "2",
-        "01", "-1", "", "\u{feff}", "é", "1.0", ",,",
+        "0", "1", "0", "1", "0", "1", ",", ",", ";", " ", "\t", "\n", "\n", "\r\n", "#", "2", "01",
+        "-1", "", "\u{feff}", "é", "1.0", ",,",
     ])
 }
 
@@ -33,10 +33,19 @@ fn json_value() -> impl Strategy<Value = Value> {
         any::<i64>().prop_map(Value::from),
         any::<u64>().prop_map(Value::from),
         prop::num::f64::NORMAL.prop_map(Value::from),
-        prop::sample::select(vec![0.0, -0.0, 0.5, -1.0, 1.0, 2.0, 1e300, -1e300, 255.0, 256.0])
-            .prop_map(Value::from),
         prop::sample::select(vec![
-            "", "absorb", "continue", "slide", "grid", "m.png", "paper-rig", "hover",
+            0.0, -0.0, 0.5, -1.0, 1.0, 2.0, 1e300, -1e300, 255.0, 256.0
+        ])
+        .prop_map(Value::from),
+        prop::sample::select(vec![
+            "",
+            "absorb",
+            "continue",
+            "slide",
+            "grid",
+            "m.png",
+            "paper-rig",
+            "hover",
         ])
         .prop_map(Value::from),
         any::<String>().prop_map(Value::String),
@@ -53,10 +62,32 @@ fn json_value() -> impl Strategy<Value = Value> {
 /// Keys a scenario knows, and some it does not.
 fn scenario_key() -> impl Strategy<Value = String> {
     prop::sample::select(vec![
-        "name", "map", "target", "target_radius", "spawn", "speed", "max_steps", "noise",
-        "dt", "seed", "arrival", "directions", "motion", "threshold", "invert",
-        "pixel_size_um", "field", "policy", "output", "preset", "robots", "actuator", "points",
-        "regions", "count", "bogus",
+        "name",
+        "map",
+        "target",
+        "target_radius",
+        "spawn",
+        "speed",
+        "max_steps",
+        "noise",
+        "dt",
+        "seed",
+        "arrival",
+        "directions",
+        "motion",
+        "threshold",
+        "invert",
+        "pixel_size_um",
+        "field",
+        "policy",
+        "output",
+        "preset",
+        "robots",
+        "actuator",
+        "points",
+        "regions",
+        "count",
+        "bogus",
     ])
     .prop_map(str::to_string)
 }
@@ -98,7 +129,11 @@ fn toml_of(v: &Value) -> Option<String> {
             Value::Object(o) => format!(
                 "{{{}}}",
                 o.iter()
-                    .filter_map(|(k, v)| Some(format!("{} = {}", Value::from(k.as_str()), inline(v)?)))
+                    .filter_map(|(k, v)| Some(format!(
+                        "{} = {}",
+                        Value::from(k.as_str()),
+                        inline(v)?
+                    )))
                     .collect::<Vec<_>>()
                     .join(", ")
             ),

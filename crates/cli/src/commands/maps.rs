@@ -159,7 +159,7 @@ fn write_scenario(
         "seed": common.seed,
     });
     let text = serde_json::to_string_pretty(&scenario)? + "\n";
-    std::fs::write(path, text)
+    swarmsteer_io::write_atomic(path, |w| w.write_all(text.as_bytes()))
         .with_context(|| format!("cannot write the scenario '{}'", path.display()))
 }
 

@@ -441,6 +441,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     };
     if let Some(n) = args.trials.trials {
         loaded.check_memory(rayon::current_num_threads().min(n))?;
+        loaded.check_trials_memory(n)?;
         let outs = super::trials::prepare_outputs(
             &args.output,
             policies.iter().map(|p| p.name()),
@@ -556,6 +557,7 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
     }
     if let Some(n) = args.trials.trials {
         loaded.check_memory(rayon::current_num_threads().min(n))?;
+        loaded.check_trials_memory(n)?;
         let outs = super::trials::prepare_outputs(&args.output, ["replay"].into_iter(), false)?;
         let prep = loaded.build()?;
         return super::trials::run_plan(&prep, &plan, n, &args.output, outs);

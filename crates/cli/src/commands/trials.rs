@@ -210,7 +210,7 @@ fn finish(
             o.create()?;
             super::run::write_json(&o.file("trials.json"), &s.report)?;
         }
-        std::fs::create_dir_all(dir)?;
+        crate::output::OutputDir::prepare(dir, &[], true)?.create()?;
         let title = format!(
             "{}: {what}, mean and 5 to 95 % band over {} trials",
             prep.name,
