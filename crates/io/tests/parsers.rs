@@ -183,7 +183,7 @@ fn plan_row() -> impl Strategy<Value = String> {
         "", "abc", "NaN", "inf", "-1", "1e999", "0.5", "2", "-0", "1,", " ", "0x1",
     ]);
     (angle, 0usize..4, junk, 0u8..3).prop_map(|(a, col, junk, kind)| {
-        let mut cols = vec![
+        let mut cols = [
             "0".to_string(),
             a.to_string(),
             a.cos().to_string(),
