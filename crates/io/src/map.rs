@@ -482,6 +482,21 @@ mod tests {
         let e = load_map(dir.path(), &LoadOptions::default()).unwrap_err();
         assert!(e.to_string().contains("is a folder"), "{e}");
         assert!(map_size(dir.path()).is_err());
+        // The size comes from the header alone, also of a file cut short.
+        let png = dir.path().join("m.png");
+        let m = MapImage {
+            width: 7,
+            height: 3,
+            free: vec![true; 21],
+        };
+        save_map_png(&png, &m).unwrap();
+        assert_eq!(map_size(&png).unwrap(), Some((7, 3)));
+        let pgm = dir.path().join("huge.pgm");
+        std::fs::write(&pgm, b"P5 20000 30000 255\n\xff").unwrap();
+        assert_eq!(map_size(&pgm).unwrap(), Some((20000, 30000)));
+        let csv = dir.path().join("m.csv");
+        std::fs::write(&csv, "1,1\n").unwrap();
+        assert_eq!(map_size(&csv).unwrap(), None);
     }
 
     #[test]
