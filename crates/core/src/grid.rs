@@ -167,10 +167,11 @@ impl<const D: usize> Grid<D> {
 pub(crate) fn round_to_isize(x: f64) -> isize {
     let t = x as isize; // truncation towards zero
     let f = x - t as f64;
+    // Saturating: a coordinate beyond the isize range stays far outside any map.
     if f >= 0.5 {
-        t + 1
+        t.saturating_add(1)
     } else if f <= -0.5 {
-        t - 1
+        t.saturating_sub(1)
     } else {
         t
     }
@@ -180,7 +181,7 @@ pub(crate) fn round_to_isize(x: f64) -> isize {
 #[inline]
 pub(crate) fn floor_to_isize(x: f64) -> isize {
     let t = x as isize;
-    if (t as f64) > x { t - 1 } else { t }
+    if (t as f64) > x { t.saturating_sub(1) } else { t }
 }
 
 #[cfg(test)]
@@ -191,6 +192,11 @@ mod tests {
     fn fast_rounding_matches_the_library() {
         for i in -2000i64..2000 {
             let x = i as f64 * 0.25 + [0.0, 1e-9, -1e-9, 0.37][i.rem_euclid(4) as usize];
+            assert_eq!(round_to_isize(x), x.round() as isize, "{x}");
+            assert_eq!(floor_to_isize(x), x.floor() as isize, "{x}");
+        }
+        // Beyond the isize range: saturated like `as`, no overflow.
+        for x in [-1e300, 1e300, f64::MIN, f64::MAX] {
             assert_eq!(round_to_isize(x), x.round() as isize, "{x}");
             assert_eq!(floor_to_isize(x), x.floor() as isize, "{x}");
         }

@@ -180,6 +180,7 @@ pub fn run(args: &ControlArgs) -> Result<()> {
 mod tests {
     use std::io::Cursor;
 
+    use proptest::prelude::*;
     use swarmsteer_core::{FieldParams, Pde, maps};
 
     use super::*;
@@ -245,7 +246,8 @@ mod tests {
 
     #[test]
     fn ten_thousand_bad_lines_among_good_ones_are_all_answered() {
-        let (mut c, robots) = vessel(Some(Duration::from_millis(20)));
+        let budget = Duration::from_millis(20);
+        let (mut c, robots) = vessel(Some(budget));
         let valid = positions_line(&robots);
         let bad = [
             "",
@@ -270,13 +272,88 @@ mod tests {
                 valid_lines += 1;
             }
         }
-        let mut out = Vec::new();
-        serve(&mut c, &mut Cursor::new(input), &mut out, 1 << 20).unwrap();
-        let a = answers(&out);
+        // Line by line, timing the valid ones.
+        let mut a = Vec::new();
+        let mut slowest = Duration::ZERO;
+        for line in input.lines() {
+            let t = std::time::Instant::now();
+            let v = answer(&mut c, line.as_bytes())
+                .unwrap_or_else(|e| serde_json::json!({ "error": format!("{e:#}") }));
+            if v["step"].is_u64() {
+                slowest = slowest.max(t.elapsed());
+            }
+            a.push(v);
+        }
+        // Within the budget, with a wide margin for a loaded machine (a policy that
+        // is waited for would take its whole decision).
+        assert!(slowest < budget + Duration::from_millis(200), "{slowest:?}");
         assert_eq!(a.len(), 10_000 + valid_lines);
         let steps: Vec<u64> = a.iter().filter_map(|v| v["step"].as_u64()).collect();
         assert_eq!(steps, (0..valid_lines as u64).collect::<Vec<_>>());
         assert_eq!(a.iter().filter(|v| v["error"].is_string()).count(), 10_000);
+    }
+
+    /// A small open room with a wall, for many quick controllers.
+    fn room() -> Controller<2> {
+        let (w, h) = (24, 16);
+        let free: Vec<bool> = (0..w * h).map(|i| !(i % w == 12 && i / w < 10)).collect();
+        let grid = swarmsteer_core::Grid2::new([w, h], &free).unwrap();
+        let solver = FieldSolver::new(grid, FieldParams::default()).unwrap();
+        let policy = PolicySpec::from_name("critical").unwrap().build().unwrap();
+        Controller::new(
+            solver,
+            Target::point([20.0, 4.0]),
+            policy,
+            SimParams::default(),
+            None,
+        )
+        .unwrap()
+    }
+
+    fn number() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            -40.0..40.0f64,
+            Just(f64::NAN),
+            Just(f64::INFINITY),
+            Just(-1e300),
+            any::<f64>(),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn arbitrary_bytes_get_one_answer_per_line(bytes in prop::collection::vec(any::<u8>(), 0..400)) {
+            let mut c = room();
+            let mut out = Vec::new();
+            serve(&mut c, &mut Cursor::new(bytes.clone()), &mut out, 64).unwrap();
+            let lines = bytes.split(|&b| b == b'\n').count() - usize::from(bytes.is_empty() || bytes.ends_with(b"\n"));
+            let a = answers(&out);
+            prop_assert_eq!(a.len(), lines);
+            for v in a {
+                prop_assert!(v["step"].is_u64() || v["error"].is_string(), "{}", v);
+            }
+        }
+
+        #[test]
+        fn arbitrary_positions_and_targets_never_panic(
+            positions in prop::collection::vec((number(), number()), 0..12),
+            target in prop::option::of((number(), number())),
+        ) {
+            let mut c = room();
+            let positions: Vec<[f64; 2]> = positions.into_iter().map(|(x, y)| [x, y]).collect();
+            for _ in 0..3 {
+                match c.answer(&positions, target.map(|(x, y)| [x, y])) {
+                    Ok(a) => {
+                        let n = a.direction[0].hypot(a.direction[1]);
+                        prop_assert!(n == 0.0 || (n - 1.0).abs() < 1e-9, "{:?}", a);
+                        prop_assert!(a.ignored + a.arrived <= positions.len());
+                    }
+                    Err(e) => prop_assert!(!e.to_string().is_empty()),
+                }
+            }
+        }
     }
 
     /// A writer whose reader has gone.
