@@ -350,7 +350,9 @@ fn prefixes<const D: usize>(
 impl<const D: usize> Gather<D> {
     /// A complete sequence from `occ`: the shorter of the escort and DSP rollouts.
     fn initial(world: &CellWorld<D>, occ: &Occupied) -> VecDeque<u8> {
-        let cap = 64 * world.cells().max(64);
+        // Under `continue` arrival escorts can cycle (bringing one cell home pushes
+        // another out): give up on them well before DSP, which always ends.
+        let cap = 32 * world.lower_bound(occ) as usize + 64;
         let escort = escort_rollout(
             world,
             &occ.cells,
@@ -358,7 +360,9 @@ impl<const D: usize> Gather<D> {
             &mut Stamps::new(world.cells()),
             None,
         );
-        let cap = escort.as_ref().map_or(cap, |e| e.len());
+        let cap = escort
+            .as_ref()
+            .map_or(64 * world.cells().max(64), |e| e.len());
         let dsp = roll_out(&mut DspDecider::default(), world, occ, cap);
         match (escort, dsp) {
             (Some(e), Some(d)) if d.len() < e.len() => d.into(),
