@@ -47,6 +47,7 @@ pub use render::{
     ACTIVE_COLOUR, ARRIVED_COLOUR, AnimationOptions, BACKGROUND_COLOURS, COLORBAR_WIDTH, FieldView,
     LEFT_COLOUR, OBSTACLE_COLOUR, ROBOT_OUTLINE_COLOUR, RenderOptions, RobotMark, SERIES_COLOURS,
     STUCK_COLOUR, Segment, Series, SwarmFrame, UNREACHABLE_COLOUR, colormap, font,
-    isocurve_segments, render_field, render_reach_plot, save_png, write_swarm_gif,
+    isocurve_segments, isocurves_at_levels, render_field, render_reach_plot, save_png,
+    write_swarm_gif,
 };
 pub use scenario::{Scenario, ScenarioFormat, Spawn, load_scenario, parse_scenario};

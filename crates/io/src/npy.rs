@@ -61,14 +61,12 @@ pub fn write_npy_f64(path: &Path, shape: &[usize], data: &[f64]) -> Result<(), I
             found: data.len(),
         });
     }
-    let header = header_bytes(shape);
-    crate::write_atomic(path, |w| {
-        w.write_all(&header)?;
-        for v in data {
-            w.write_all(&v.to_le_bytes())?;
-        }
-        Ok(())
-    })
+    let mut bytes = header_bytes(shape);
+    bytes.reserve(8 * data.len());
+    for v in data {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    crate::write_atomic(path, |w| w.write_all(&bytes))
 }
 
 /// Reads a `.npy` file of `<f8` values in C order (NPY versions 1.0, 2.0 and 3.0).

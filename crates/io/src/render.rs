@@ -11,9 +11,10 @@ mod swarm;
 use std::path::Path;
 
 use image::{Rgb, RgbImage};
+use rayon::prelude::*;
 
 pub use colormap::colormap;
-pub use isocurve::{Segment, isocurve_segments};
+pub use isocurve::{Segment, isocurve_segments, isocurves_at_levels};
 pub use plot::{SERIES_COLOURS, Series, render_reach_plot};
 pub use swarm::{
     ACTIVE_COLOUR, ARRIVED_COLOUR, AnimationOptions, BACKGROUND_COLOURS, LEFT_COLOUR,
@@ -165,49 +166,55 @@ pub fn render_field(view: &FieldView, opts: &RenderOptions) -> Result<RgbImage, 
     let mut img = RgbImage::from_pixel(out_w, out_h, Rgb(BAR_BACKGROUND));
     let sf = f64::from(s);
 
-    // Base colours.
-    for py in 0..out_h {
-        let ny = (py / s) as usize;
-        let my = (f64::from(py) + 0.5) / sf - 0.5;
-        let y0 = (my.floor().max(0.0) as usize).min(h - 1);
-        let y1 = (y0 + 1).min(h - 1);
-        let fy = (my - y0 as f64).clamp(0.0, 1.0);
-        for px in 0..map_w {
-            let nx = (px / s) as usize;
-            let i = ny * w + nx;
-            let colour = if !view.free[i] {
-                OBSTACLE_COLOUR
-            } else if !view.phi[i].is_finite() {
-                UNREACHABLE_COLOUR
-            } else {
-                let mx = (f64::from(px) + 0.5) / sf - 0.5;
-                let x0 = (mx.floor().max(0.0) as usize).min(w - 1);
-                let x1 = (x0 + 1).min(w - 1);
-                let fx = (mx - x0 as f64).clamp(0.0, 1.0);
-                let mut sum = 0.0;
-                let mut weight = 0.0;
-                for (x, y, wt) in [
-                    (x0, y0, (1.0 - fx) * (1.0 - fy)),
-                    (x1, y0, fx * (1.0 - fy)),
-                    (x0, y1, (1.0 - fx) * fy),
-                    (x1, y1, fx * fy),
-                ] {
-                    let j = y * w + x;
-                    if wt > 0.0 && finite(j) {
-                        sum += wt * view.phi[j];
-                        weight += wt;
-                    }
-                }
-                let v = if weight > 0.0 {
-                    sum / weight
+    // Base colours, row by row in parallel.
+    let row_bytes = 3 * out_w as usize;
+    let buf: &mut [u8] = &mut img;
+    buf.par_chunks_mut(row_bytes)
+        .enumerate()
+        .for_each(|(py, row)| {
+            let py = py as u32;
+            let ny = (py / s) as usize;
+            let my = (f64::from(py) + 0.5) / sf - 0.5;
+            let y0 = (my.floor().max(0.0) as usize).min(h - 1);
+            let y1 = (y0 + 1).min(h - 1);
+            let fy = (my - y0 as f64).clamp(0.0, 1.0);
+            for px in 0..map_w {
+                let nx = (px / s) as usize;
+                let i = ny * w + nx;
+                let colour = if !view.free[i] {
+                    OBSTACLE_COLOUR
+                } else if !view.phi[i].is_finite() {
+                    UNREACHABLE_COLOUR
                 } else {
-                    view.phi[i]
+                    let mx = (f64::from(px) + 0.5) / sf - 0.5;
+                    let x0 = (mx.floor().max(0.0) as usize).min(w - 1);
+                    let x1 = (x0 + 1).min(w - 1);
+                    let fx = (mx - x0 as f64).clamp(0.0, 1.0);
+                    let mut sum = 0.0;
+                    let mut weight = 0.0;
+                    for (x, y, wt) in [
+                        (x0, y0, (1.0 - fx) * (1.0 - fy)),
+                        (x1, y0, fx * (1.0 - fy)),
+                        (x0, y1, (1.0 - fx) * fy),
+                        (x1, y1, fx * fy),
+                    ] {
+                        let j = y * w + x;
+                        if wt > 0.0 && finite(j) {
+                            sum += wt * view.phi[j];
+                            weight += wt;
+                        }
+                    }
+                    let v = if weight > 0.0 {
+                        sum / weight
+                    } else {
+                        view.phi[i]
+                    };
+                    colormap(normalise(v))
                 };
-                colormap(normalise(v))
-            };
-            img.put_pixel(px, py, Rgb(colour));
-        }
-    }
+                let k = 3 * px as usize;
+                row[k..k + 3].copy_from_slice(&colour);
+            }
+        });
 
     let to_out = |p: [f64; 2]| [(p[0] + 0.5) * sf, (p[1] + 0.5) * sf];
 
@@ -215,11 +222,11 @@ pub fn render_field(view: &FieldView, opts: &RenderOptions) -> Result<RgbImage, 
     if range > 0.0 && opts.isocurves > 0 {
         let mut layer = Layer::new(out_w, out_h);
         let line_w = if s >= 3 { 1.3 } else { 1.0 };
-        for k in 1..=opts.isocurves {
-            let level = lo + range * k as f64 / (opts.isocurves + 1) as f64;
-            for [a, b] in isocurve_segments(w, h, view.phi, level) {
-                layer.line(to_out(a), to_out(b), line_w);
-            }
+        let levels: Vec<f64> = (1..=opts.isocurves)
+            .map(|k| lo + range * k as f64 / (opts.isocurves + 1) as f64)
+            .collect();
+        for [a, b] in isocurves_at_levels(w, h, view.phi, &levels) {
+            layer.line(to_out(a), to_out(b), line_w);
         }
         layer.composite(&mut img, ISO_COLOUR, ISO_OPACITY);
     }

@@ -190,10 +190,19 @@ pub fn write_outputs(
     // bad option writes nothing; each file is then written whole or not at all.
     let img = picture(field, &phi, &dir, render)?;
     out.create()?;
-    write_npy_f64(&out.file("phi.npy"), &[h, w], &phi)?;
-    write_npy_f64(&out.file("distance.npy"), &[h, w], &dist)?;
-    write_npy_f64(&out.file("direction.npy"), &[h, w, 2], &flat)?;
-    save_png(&out.file("field.png"), &img)?;
+    // Two at a time: encoding the picture and the largest array overlap the rest.
+    let (first, second) = rayon::join(
+        || {
+            write_npy_f64(&out.file("direction.npy"), &[h, w, 2], &flat)?;
+            write_npy_f64(&out.file("distance.npy"), &[h, w], &dist)
+        },
+        || {
+            save_png(&out.file("field.png"), &img)?;
+            write_npy_f64(&out.file("phi.npy"), &[h, w], &phi)
+        },
+    );
+    first?;
+    second?;
     Ok(FIELD_FILES
         .iter()
         .map(|f| out.file(f).display().to_string())

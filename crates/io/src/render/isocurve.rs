@@ -12,19 +12,28 @@ pub type Segment = [[f64; 2]; 2];
 /// by linear interpolation along cell edges, and saddle cells are resolved with the mean
 /// of the four corners. Returns an empty list if `phi.len() != width * height`.
 pub fn isocurve_segments(width: usize, height: usize, phi: &[f64], level: f64) -> Vec<Segment> {
+    isocurves_at_levels(width, height, phi, &[level])
+}
+
+/// The pieces of the isocurves of every level of `levels` (any order; non-finite
+/// levels are skipped), as [`isocurve_segments`] gives them level by level, in one
+/// pass over the grid: the cost is one visit per cell plus one per segment, however
+/// many levels there are.
+pub fn isocurves_at_levels(
+    width: usize,
+    height: usize,
+    phi: &[f64],
+    levels: &[f64],
+) -> Vec<Segment> {
     let mut out = Vec::new();
-    if phi.len() != width * height || width < 2 || height < 2 || !level.is_finite() {
+    let mut levels: Vec<f64> = levels.iter().copied().filter(|l| l.is_finite()).collect();
+    levels.sort_by(f64::total_cmp);
+    if phi.len() != width * height || width < 2 || height < 2 || levels.is_empty() {
         return out;
     }
     for y in 0..height - 1 {
         for x in 0..width - 1 {
             // Corners clockwise from top-left: a (x,y), b (x+1,y), c (x+1,y+1), d (x,y+1).
-            let pos = [
-                [x as f64, y as f64],
-                [x as f64 + 1.0, y as f64],
-                [x as f64 + 1.0, y as f64 + 1.0],
-                [x as f64, y as f64 + 1.0],
-            ];
             let v = [
                 phi[y * width + x],
                 phi[y * width + x + 1],
@@ -34,48 +43,91 @@ pub fn isocurve_segments(width: usize, height: usize, phi: &[f64], level: f64) -
             if v.iter().any(|p| !p.is_finite()) {
                 continue;
             }
-            let above = v.map(|p| p > level);
-            // Crossing point on edge i (corner i to corner i+1): top, right, bottom, left.
-            let cross: [Option<[f64; 2]>; 4] = std::array::from_fn(|i| {
-                let j = (i + 1) % 4;
-                (above[i] != above[j]).then(|| {
-                    let t = (level - v[i]) / (v[j] - v[i]);
-                    [
-                        pos[i][0] + t * (pos[j][0] - pos[i][0]),
-                        pos[i][1] + t * (pos[j][1] - pos[i][1]),
-                    ]
-                })
-            });
-            let pts: Vec<(usize, [f64; 2])> = cross
-                .iter()
-                .enumerate()
-                .filter_map(|(i, c)| c.map(|p| (i, p)))
-                .collect();
-            match pts.len() {
-                2 => out.push([pts[0].1, pts[1].1]),
-                4 => {
-                    let centre_above = v.iter().sum::<f64>() / 4.0 > level;
-                    let e = |i: usize| cross[i].expect("saddle has four crossings");
-                    if above[0] == centre_above {
-                        // a and c are joined through the centre: cut off corners b and d.
-                        out.push([e(0), e(1)]);
-                        out.push([e(2), e(3)]);
-                    } else {
-                        // Cut off corners a and c.
-                        out.push([e(3), e(0)]);
-                        out.push([e(1), e(2)]);
-                    }
-                }
-                _ => {}
+            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            // A level crosses the cell when some corner is above it and some is not.
+            let first = levels.partition_point(|&l| l < lo);
+            for &level in levels[first..].iter().take_while(|&&l| l < hi) {
+                cell_segments([x as f64, y as f64], v, level, &mut out);
             }
         }
     }
     out
 }
 
+/// The pieces of the isocurve `level` in the cell with top-left corner `at` and
+/// corner values `v` (clockwise from top-left).
+fn cell_segments(at: [f64; 2], v: [f64; 4], level: f64, out: &mut Vec<Segment>) {
+    let [x, y] = at;
+    let pos = [[x, y], [x + 1.0, y], [x + 1.0, y + 1.0], [x, y + 1.0]];
+    let above = v.map(|p| p > level);
+    // Crossing point on edge i (corner i to corner i+1): top, right, bottom, left.
+    let cross: [Option<[f64; 2]>; 4] = std::array::from_fn(|i| {
+        let j = (i + 1) % 4;
+        (above[i] != above[j]).then(|| {
+            let t = (level - v[i]) / (v[j] - v[i]);
+            [
+                pos[i][0] + t * (pos[j][0] - pos[i][0]),
+                pos[i][1] + t * (pos[j][1] - pos[i][1]),
+            ]
+        })
+    });
+    let mut pts = cross.iter().flatten();
+    match cross.iter().flatten().count() {
+        2 => {
+            let (a, b) = (pts.next(), pts.next());
+            out.push([*a.expect("two crossings"), *b.expect("two crossings")]);
+        }
+        4 => {
+            let centre_above = v.iter().sum::<f64>() / 4.0 > level;
+            let e = |i: usize| cross[i].expect("saddle has four crossings");
+            if above[0] == centre_above {
+                // a and c are joined through the centre: cut off corners b and d.
+                out.push([e(0), e(1)]);
+                out.push([e(2), e(3)]);
+            } else {
+                // Cut off corners a and c.
+                out.push([e(3), e(0)]);
+                out.push([e(1), e(2)]);
+            }
+        }
+        _ => {}
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_pass_over_many_levels_gives_the_segments_of_each_level() {
+        let (w, h) = (9, 7);
+        let phi: Vec<f64> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as f64, (i / w) as f64);
+                if (x, y) == (4.0, 3.0) {
+                    f64::NAN
+                } else {
+                    (x - 3.3).hypot(y - 2.1) + 0.1 * x * y
+                }
+            })
+            .collect();
+        let levels = [2.25, 0.5, 1.0, 3.75, f64::NAN, 1.0 + 1e-12];
+        let key = |s: &Segment| s.map(|p| p.map(f64::to_bits));
+        let mut one: Vec<_> = levels
+            .iter()
+            .flat_map(|&l| isocurve_segments(w, h, &phi, l))
+            .map(|s| key(&s))
+            .collect();
+        let mut all: Vec<_> = isocurves_at_levels(w, h, &phi, &levels)
+            .iter()
+            .map(key)
+            .collect();
+        one.sort_unstable();
+        all.sort_unstable();
+        assert!(!all.is_empty());
+        assert_eq!(one, all);
+    }
 
     #[test]
     fn linear_ramp_gives_vertical_segments() {
