@@ -137,8 +137,6 @@ impl PyController {
         })
     }
 
-    /// step(positions)
-    ///
     /// The direction (ux, uy) to apply now for the robots observed at `positions`
     /// ((N, 2) x, y, in the same order every time): a unit vector, or (0, 0) to hold.
     /// Positions outside the map, in walls or cut off from the target are left out.
@@ -147,8 +145,6 @@ impl PyController {
         Ok((a.direction[0], a.direction[1]))
     }
 
-    /// answer(positions)
-    ///
     /// Like `step`, with everything `swarmsteer control` answers: a dict with `step`,
     /// `angle_rad`, `ux`, `uy`, `source` ("policy", "fallback" or "hold"), `ignored`,
     /// `arrived` and `replanned`.
@@ -172,8 +168,6 @@ impl PyController {
         json_to_py(py, &v)
     }
 
-    /// set_target(target)
-    ///
     /// Move the target to (x, y) (same radius): its field is solved on the prepared
     /// map, and until it is ready the answer is to hold. Raises ValueError for a
     /// target outside the map or in a wall.

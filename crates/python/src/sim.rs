@@ -138,8 +138,6 @@ impl PySimulation {
         })
     }
 
-    /// step(direction)
-    ///
     /// Move every active robot one step under the common `direction` (ux, uy):
     /// normalised to a unit vector ((0, 0) holds) and, with `directions`, snapped to
     /// the nearest allowed one. Returns the number of robots arrived (absorb) or
@@ -252,8 +250,6 @@ impl PySimulation {
         self.field_obj.clone_ref(py)
     }
 
-    /// image()
-    ///
     /// The swarm as an image, uint8 (H, W, 2): channel 0 is 255 on free pixels and 0
     /// on obstacles, channel 1 the number of robots (not left out) whose nearest pixel
     /// it is, clipped at 255.

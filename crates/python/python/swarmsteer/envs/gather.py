@@ -1,0 +1,228 @@
+"""``swarmsteer/Gather-v0``: bring a swarm into the target with one common direction."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+import swarmsteer as ss
+
+
+class GatherEnv(gym.Env):
+    """Steer ``n_robots`` robots into a target with one common direction per step.
+
+    Arguments:
+        map: a map file path or a bool array (H, W), True = free.
+        target: (x, y) in pixels, or ``"random"`` for a target drawn per episode
+            uniformly over the free pixels.
+        target_radius: pixels; a robot within it has arrived.
+        n_robots: robots per episode, spawned uniformly over the free pixels
+            connected to the target (or over ``spawn``, a bool array (H, W)),
+            seeded by ``reset(seed=...)``.
+        motion: ``"grid"`` (default: one cell per step, blocked moves stay put) or
+            ``"slide"`` (continuous, sliding along walls).
+        directions: actions are ``Discrete(directions)``, action k the angle
+            2πk/N (x right, y down, 0 = +x), as ``--directions N``; ``None`` gives a
+            continuous ``Box`` angle in radians (under grid motion it is snapped
+            to the nearest of the 8 king moves).
+        max_steps: the episode is truncated after this many steps.
+        obs: ``"image"``: uint8 (H, W, 2), channel 0 free space (255 free, 0
+            obstacle), channel 1 the robot count per pixel clipped at 255; or
+            ``"positions"``: float32 (n_robots, 2) as x, y.
+        noise: Brownian σ per axis per step, pixels (slide motion only).
+        arrival: ``"absorb"`` (arrived robots stay) or ``"continue"`` (they keep
+            moving).
+        time_penalty: subtracted from the reward every step.
+        render_mode: ``None`` or ``"rgb_array"`` (a uint8 (H, W, 3) picture:
+            obstacles dark, free space light, the target disk tinted, robots red).
+
+    Reward: with S the sum and M the maximum of the robots' remaining intrinsic
+    distances to the target (0 for an absorbed robot), normalised by their values
+    S₀, M₀ at reset (at least 1 pixel),
+    ``reward = (S_prev − S) / S₀ + (M_prev − M) / M₀ − time_penalty``:
+    a whole episode that gathers every robot earns about 2 minus the penalties.
+
+    ``terminated`` when every robot has arrived (absorb) or every robot is inside
+    the target at once (continue); ``truncated`` at ``max_steps``.
+    ``info``: ``in_target`` (fraction of robots inside the target), ``max_remaining``
+    (M, pixels), ``sum_remaining`` (S), ``steps``.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(
+        self,
+        map: Any,
+        target: Any = "random",
+        target_radius: float = 10.0,
+        n_robots: int = 256,
+        motion: str = "grid",
+        directions: int | None = 8,
+        max_steps: int = 2000,
+        obs: str = "image",
+        noise: float = 0.0,
+        render_mode: str | None = None,
+        arrival: str = "absorb",
+        spawn: Any = None,
+        time_penalty: float = 0.001,
+    ):
+        if obs not in ("image", "positions"):
+            raise ValueError(f"obs must be 'image' or 'positions', found {obs!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', found {render_mode!r}")
+        if int(n_robots) < 1:
+            raise ValueError(f"n_robots must be at least 1, found {n_robots}")
+        if int(max_steps) < 1:
+            raise ValueError(f"max_steps must be at least 1, found {max_steps}")
+        if directions is not None and int(directions) < 2:
+            raise ValueError(f"directions must be at least 2 (or None), found {directions}")
+        free = map if not isinstance(map, (str, bytes)) and not hasattr(map, "__fspath__") else None
+        if free is None:
+            free = ss.load_map(map)
+        free = np.asarray(free)
+        self._free = free
+        self._random_target = isinstance(target, str)
+        if self._random_target and target != "random":
+            raise ValueError(f"target must be (x, y) or 'random', found {target!r}")
+        if self._random_target:
+            ys, xs = np.nonzero(free)
+            if len(xs) == 0:
+                raise ValueError("the map has no free pixel")
+            first = (float(xs[0]), float(ys[0]))
+        else:
+            first = (float(target[0]), float(target[1]))
+        # The distance is all the environment needs of the field: the harmonic one is
+        # the cheaper solve.
+        self._field = ss.Field(free, target=first, target_radius=target_radius, pde="harmonic")
+        self._spawn = None if spawn is None else np.asarray(spawn, dtype=bool)
+        if self._spawn is not None and self._spawn.shape != free.shape:
+            raise ValueError(
+                f"spawn must be a bool array of the map's shape {free.shape}, "
+                f"found {self._spawn.shape}"
+            )
+        self.n_robots = int(n_robots)
+        self.motion = motion
+        self.directions = None if directions is None else int(directions)
+        self.max_steps = int(max_steps)
+        self.obs_kind = obs
+        self.noise = float(noise)
+        self.arrival = arrival
+        self.time_penalty = float(time_penalty)
+        self.render_mode = render_mode
+        h, w = free.shape
+        if self.directions is None:
+            self.action_space = spaces.Box(-math.pi, math.pi, shape=(1,), dtype=np.float32)
+        else:
+            self.action_space = spaces.Discrete(self.directions)
+        if obs == "image":
+            self.observation_space = spaces.Box(0, 255, shape=(h, w, 2), dtype=np.uint8)
+        else:
+            low = np.full((self.n_robots, 2), -0.5, dtype=np.float32)
+            high = np.tile(np.array([w - 0.5, h - 0.5], dtype=np.float32), (self.n_robots, 1))
+            self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._sim: ss.Simulation | None = None
+        self._check_settings()
+
+    def _check_settings(self) -> None:
+        """Fail at construction, not at the first reset, on bad motion settings."""
+        ys, xs = np.nonzero(np.isfinite(self._field.distance))
+        probe = np.array([[xs[0], ys[0]]], dtype=np.float64)
+        self._make_sim(probe, 0)
+
+    def _make_sim(self, positions: np.ndarray, seed: int) -> ss.Simulation:
+        return ss.Simulation(
+            self._field,
+            positions,
+            noise=self.noise,
+            seed=seed,
+            motion=self.motion,
+            arrival=self.arrival,
+            directions=self.directions,
+        )
+
+    @property
+    def field(self) -> ss.Field:
+        """The field of the current target."""
+        return self._field
+
+    @property
+    def simulation(self) -> ss.Simulation | None:
+        """The swarm of the current episode."""
+        return self._sim
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        rng = self.np_random
+        if self._random_target:
+            ys, xs = np.nonzero(self._free)
+            i = int(rng.integers(len(xs)))
+            self._field = self._field.retarget((float(xs[i]), float(ys[i])))
+        cells = np.isfinite(self._field.distance)
+        if self._spawn is not None:
+            cells &= self._spawn
+        ys, xs = np.nonzero(cells)
+        if len(xs) == 0:
+            raise ValueError("no free pixel connected to the target to spawn robots on")
+        pick = rng.integers(len(xs), size=self.n_robots)
+        pos = np.stack([xs[pick], ys[pick]], axis=1).astype(np.float64)
+        if self.motion != "grid":
+            pos += rng.uniform(-0.45, 0.45, size=pos.shape)
+        self._sim = self._make_sim(pos, int(rng.integers(2**63)))
+        self._steps = 0
+        rem = self._sim.remaining
+        self._sum, self._max = float(rem.sum()), float(rem.max())
+        self._sum0, self._max0 = max(self._sum, 1.0), max(self._max, 1.0)
+        return self._observation(), self._info()
+
+    def _direction(self, action) -> tuple[float, float]:
+        if self.directions is None:
+            a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+            return (math.cos(a), math.sin(a))
+        k = int(action)
+        if not 0 <= k < self.directions:
+            raise ValueError(f"action must be in 0..{self.directions - 1}, found {action}")
+        u = self._sim.allowed[k]
+        return (float(u[0]), float(u[1]))
+
+    def step(self, action):
+        if self._sim is None:
+            raise RuntimeError("call reset() before step()")
+        self._sim.step(self._direction(action))
+        self._steps += 1
+        rem = self._sim.remaining
+        s, m = float(rem.sum()), float(rem.max())
+        reward = (self._sum - s) / self._sum0 + (self._max - m) / self._max0 - self.time_penalty
+        self._sum, self._max = s, m
+        terminated = bool(self._sim.done)
+        truncated = not terminated and self._steps >= self.max_steps
+        return self._observation(), float(reward), terminated, truncated, self._info()
+
+    def _observation(self):
+        if self.obs_kind == "image":
+            return self._sim.image()
+        return self._sim.positions.astype(np.float32)
+
+    def _info(self) -> dict:
+        return {
+            "in_target": float(self._sim.in_target.mean()),
+            "max_remaining": self._max,
+            "sum_remaining": self._sum,
+            "steps": self._steps,
+        }
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self._sim is None:
+            return None
+        h, w = self._free.shape
+        frame = np.where(self._free[..., None], np.uint8(235), np.uint8(40)).repeat(3, axis=2)
+        tx, ty = self._field.target
+        yy, xx = np.mgrid[0:h, 0:w]
+        disk = (xx - tx) ** 2 + (yy - ty) ** 2 <= max(self._field.target_radius, 0.5) ** 2
+        frame[disk & self._free] = (170, 220, 170)
+        p = np.rint(self._sim.positions).astype(int)
+        frame[p[:, 1].clip(0, h - 1), p[:, 0].clip(0, w - 1)] = (210, 30, 30)
+        return frame
