@@ -219,7 +219,8 @@ fn every_gathering_policy_gets_every_robot_into_the_target_at_once() {
         let (steps, _) = gathered(&field, &start, name);
         assert!(steps.is_some(), "{name} did not gather");
     }
-    // The pilot method is never worse than its rollouts, DSP among them.
+    // The pilot method is never worse than its first sequence (the escort rollout
+    // here), which on this tree is already shorter than DSP.
     let (gather, _) = gathered(&field, &start, "gather");
     let gather = gather.expect("gather gathers");
     assert!(

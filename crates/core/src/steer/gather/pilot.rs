@@ -12,8 +12,9 @@
 //! worse than its rollouts.
 //!
 //! The rollouts are escort-the-farthest (move the occupied cell farthest from the
-//! target along its shortest path until it is in the target, then the next farthest)
-//! and, to make the first sequence complete on any connected map, DSP. Merged robots
+//! target along its shortest path until it is in the target, then the next farthest);
+//! escorts can cycle under `continue` arrival, so when the first one does not end
+//! within 32 times the lower bound the first sequence is DSP's, which always ends. Merged robots
 //! are one cell, identical states are scored once, and rollouts are cut at the
 //! length to beat. A search that finds nothing shorter is followed by a pause of up
 //! to `pause_limit` steps before the next (doubling while searches keep failing),
@@ -348,28 +349,24 @@ fn prefixes<const D: usize>(
 }
 
 impl<const D: usize> Gather<D> {
-    /// A complete sequence from `occ`: the shorter of the escort and DSP rollouts.
+    /// A complete sequence from `occ`: the escort rollout, or DSP (which always ends)
+    /// when the escort does not end within 32 times the lower bound.
     fn initial(world: &CellWorld<D>, occ: &Occupied) -> VecDeque<u8> {
         // Under `continue` arrival escorts can cycle (bringing one cell home pushes
         // another out): give up on them well before DSP, which always ends.
         let cap = 32 * world.lower_bound(occ) as usize + 64;
-        let escort = escort_rollout(
-            world,
-            &occ.cells,
-            cap,
-            &mut Stamps::new(world.cells()),
-            None,
-        );
-        let cap = escort
-            .as_ref()
-            .map_or(64 * world.cells().max(64), |e| e.len());
-        let dsp = roll_out(&mut DspDecider::default(), world, occ, cap);
-        match (escort, dsp) {
-            (Some(e), Some(d)) if d.len() < e.len() => d.into(),
-            (Some(e), _) => e.into(),
-            (None, Some(d)) => d.into(),
-            (None, None) => VecDeque::new(),
+        let mut stamps = Stamps::new(world.cells());
+        if let Some(e) = escort_rollout(world, &occ.cells, cap, &mut stamps, None) {
+            return e.into();
         }
+        roll_out(
+            &mut DspDecider::default(),
+            world,
+            occ,
+            64 * world.cells().max(64),
+        )
+        .unwrap_or_default()
+        .into()
     }
 
     /// Replace the kept sequence by a shorter one through a candidate prefix, if any;
