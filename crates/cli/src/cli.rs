@@ -294,23 +294,65 @@ pub enum MotionArg {
     Grid,
 }
 
+// The flags' enums mirror the core's (clap's `ValueEnum` cannot be derived on types of
+// a crate without clap); each converts in exactly one place, here.
+
+impl From<ArrivalArg> for swarmsteer_core::sim::Arrival {
+    fn from(a: ArrivalArg) -> Self {
+        match a {
+            ArrivalArg::Absorb => Self::Absorb,
+            ArrivalArg::Continue => Self::Continue,
+        }
+    }
+}
+
+impl From<MotionArg> for swarmsteer_core::motion::Motion {
+    fn from(m: MotionArg) -> Self {
+        match m {
+            MotionArg::Slide => Self::Slide,
+            MotionArg::Grid => Self::Grid,
+        }
+    }
+}
+
+impl From<PdeArg> for swarmsteer_core::Pde {
+    fn from(p: PdeArg) -> Self {
+        match p {
+            PdeArg::Harmonic => Self::Harmonic,
+            PdeArg::Biharmonic => Self::Biharmonic,
+        }
+    }
+}
+
+impl From<BoundaryArg> for swarmsteer_core::Boundary {
+    fn from(b: BoundaryArg) -> Self {
+        match b {
+            BoundaryArg::Distance => Self::Distance,
+            BoundaryArg::Constant => Self::Constant,
+        }
+    }
+}
+
+impl From<SolverArg> for swarmsteer_core::SolverKind {
+    fn from(s: SolverArg) -> Self {
+        match s {
+            SolverArg::Multigrid => Self::Multigrid,
+            SolverArg::Direct => Self::Direct,
+        }
+    }
+}
+
 impl ArrivalArg {
     /// The core's arrival mode.
     pub fn arrival(self) -> swarmsteer_core::sim::Arrival {
-        match self {
-            Self::Absorb => swarmsteer_core::sim::Arrival::Absorb,
-            Self::Continue => swarmsteer_core::sim::Arrival::Continue,
-        }
+        self.into()
     }
 }
 
 impl MotionArg {
     /// The core's motion model.
     pub fn motion(self) -> swarmsteer_core::motion::Motion {
-        match self {
-            Self::Slide => swarmsteer_core::motion::Motion::Slide,
-            Self::Grid => swarmsteer_core::motion::Motion::Grid,
-        }
+        self.into()
     }
 }
 

@@ -1,6 +1,7 @@
 //! The `swarmsteer` command-line tool: a thin shell over `swarmsteer-core` (the
-//! computation) and `swarmsteer-io` (maps, arrays, pictures). Each subcommand lives in
-//! [`commands`]; [`run`] dispatches a parsed command line.
+//! computation) and `swarmsteer-io` (scenarios, maps, arrays, pictures). Each
+//! subcommand lives in [`commands`], parses nothing but its flags, calls the
+//! libraries and prints; [`run`] dispatches a parsed command line.
 
 /// `println!` that returns an error instead of panicking when stdout is closed
 /// (see [`output::stdout_line`]); for functions returning `anyhow::Result`.
@@ -17,7 +18,6 @@ pub mod bench;
 pub mod cli;
 pub mod commands;
 pub mod output;
-pub mod scenario;
 
 /// Run a parsed command line.
 ///

@@ -124,6 +124,16 @@ pub fn check_memory(what: impl FnOnce() -> String, bytes: u64) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("{e}; pass --max-memory GB to raise the limit"))
 }
 
+/// A library error as the command line reports it: a request above the memory limit
+/// says how to lift it.
+pub fn lib_error(e: swarmsteer_io::IoError) -> anyhow::Error {
+    if matches!(e, swarmsteer_io::IoError::TooLarge(_)) {
+        anyhow::anyhow!("{e}; pass --max-memory GB to raise the limit")
+    } else {
+        e.into()
+    }
+}
+
 /// A command line that is malformed in a way its flags alone do not show (e.g. two
 /// flags that exclude each other): exit status 2.
 #[derive(Debug)]

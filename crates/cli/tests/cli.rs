@@ -827,21 +827,27 @@ fn bad_robot_models_and_actuators_are_named() {
         &["--trials"],
     );
     let sc = small_scenario(dir.path(), "[robots]\nstick_wall = 2.0\n");
-    fails_with(&["run", sc.to_str().unwrap()], &["[robots]", "stick_wall"]);
+    fails_with(
+        &["run", sc.to_str().unwrap()],
+        &["key 'robots.stick_wall'", "probability"],
+    );
     let sc = small_scenario(dir.path(), "[robots]\nspeed_spread = 0.1\n");
     fails_with(
         &["run", sc.to_str().unwrap()],
-        &["[robots]", "speed_spread"],
+        &["key 'robots.speed_spread'", "unknown field"],
     );
     let sc = small_scenario(dir.path(), "preset = \"fast\"\n");
     fails_with(&["run", sc.to_str().unwrap()], &["key 'preset'", "fast"]);
     let sc = small_scenario(dir.path(), "[actuator]\nmax_mt = -1\n");
-    fails_with(&["run", sc.to_str().unwrap()], &["[actuator]", "max_mt"]);
+    fails_with(
+        &["run", sc.to_str().unwrap()],
+        &["key 'actuator.max_mt'", "> 0"],
+    );
     let sc = small_scenario(
         dir.path(),
         "[actuator]\n[actuator.time]\nrobot_speed_um_s = 10\n",
     );
-    fails_with(&["run", sc.to_str().unwrap()], &["[actuator]", "pixel"]);
+    fails_with(&["run", sc.to_str().unwrap()], &["key 'actuator'", "pixel"]);
 }
 
 #[test]
@@ -1021,8 +1027,8 @@ fn the_committed_gathering_benchmarks_are_valid_and_reproducible() {
             let s = swarmsteer_io::load_scenario(&p).unwrap();
             let map =
                 swarmsteer_io::load_map(&s.map, &swarmsteer_io::LoadOptions::default()).unwrap();
-            assert!(map.is_free(s.target[0] as usize, s.target[1] as usize));
-            assert_eq!((s.target_radius, s.max_steps), (10.0, 3000));
+            assert!(map.is_free(s.target.position[0] as usize, s.target.position[1] as usize));
+            assert_eq!((s.target.radius, s.sim.max_steps), (10.0, 3000));
             let swarmsteer_io::Spawn::Points(points) = s.spawn else {
                 panic!("{}: points expected", p.display())
             };

@@ -80,6 +80,15 @@ pub enum CoreError {
     /// There are no robots.
     #[error("the swarm has no robots")]
     NoRobots,
+    /// Where the robots start cannot be used (see [`Spawn`](crate::sim::Spawn)).
+    #[error("{key}: {reason}")]
+    InvalidSpawn {
+        /// What is wrong, relative to the spawn: `points`, `points[3]`, `regions[1]`,
+        /// `count`, or empty for the spawn as a whole.
+        key: String,
+        /// Why.
+        reason: String,
+    },
     /// A spawn region has no free position connected to the target.
     #[error("spawn region {index} {region:?} holds no free position connected to the target")]
     EmptyRegion {

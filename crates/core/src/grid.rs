@@ -181,7 +181,11 @@ pub(crate) fn round_to_isize(x: f64) -> isize {
 #[inline]
 pub(crate) fn floor_to_isize(x: f64) -> isize {
     let t = x as isize;
-    if (t as f64) > x { t.saturating_sub(1) } else { t }
+    if (t as f64) > x {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
 }
 
 #[cfg(test)]

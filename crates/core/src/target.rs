@@ -30,6 +30,23 @@ impl<const D: usize> Target<D> {
         }
     }
 
+    /// Check what can be checked without a map: a finite position and a finite
+    /// radius ≥ 0.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidParameter`] naming `target` or `target_radius`.
+    pub fn validate(&self) -> Result<(), CoreError> {
+        if let Some(&p) = self.position.iter().find(|p| !p.is_finite()) {
+            return Err(CoreError::InvalidParameter {
+                name: "target",
+                value: p,
+                reason: "coordinates must be finite numbers",
+            });
+        }
+        non_negative("target_radius", self.radius)?;
+        Ok(())
+    }
+
     /// The padded indices of the target's nodes on `grid`, centre node first.
     ///
     /// # Errors

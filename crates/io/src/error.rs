@@ -217,6 +217,22 @@ pub enum IoError {
         reason: String,
     },
 
+    /// The core refused an input or a computation failed; `context` says which input.
+    #[error("{context}: {source}")]
+    Core {
+        /// The file, key or stage involved.
+        context: String,
+        /// The core's error.
+        #[source]
+        source: swarmsteer_core::CoreError,
+    },
+
+    /// A request needs more memory than the limit allows (the core's
+    /// [`CoreError::TooLarge`](swarmsteer_core::CoreError::TooLarge), with the
+    /// estimate and the limit).
+    #[error(transparent)]
+    TooLarge(swarmsteer_core::CoreError),
+
     /// The map named by a scenario does not exist (or is not a file).
     #[error(
         "scenario '{}': map file '{}' not found",

@@ -1,12 +1,16 @@
-//! Input and output for swarmsteer, on plain data (no dependency on the core crate).
+//! Input and output for swarmsteer: scenarios, maps, plans, arrays and pictures. It sits
+//! above `swarmsteer-core` (whose parameter structs are a scenario's sections) and below
+//! every front end (the `swarmsteer` binary, a Python module, a server).
 //!
 //! * [`load_map`] / [`parse_csv_map`] turn a PNG, BMP, PGM/PPM or TIFF image, or a CSV of
 //!   `0`/`1`, into a [`MapImage`] of free/obstacle cells.
 //! * [`write_npy_f64`] / [`read_npy_f64`] store `f64` arrays as NumPy `.npy` files.
 //! * [`render_field`] draws a governing field (colormap of φ, isocurves, direction
 //!   arrows, target, colour bar) into an [`image::RgbImage`]; [`save_png`] writes it.
-//! * [`load_scenario`] / [`parse_scenario`] read a scenario file (JSON interchange format
-//!   or TOML) into a validated [`Scenario`]; the formats are documented in [`scenario`].
+//! * [`scenario::load`] / [`scenario::parse`] read a scenario file (JSON interchange
+//!   format or TOML) into a checked [`Scenario`] of core parameter structs, and
+//!   [`scenario::prepare`] loads its map, solves the field and places the robots; the
+//!   formats are documented in [`scenario`].
 //!
 //! * [`read_plan`] / [`write_plan`] read and write plans (`plan.csv`), [`write_coils`]
 //!   the coil file; [`write_atomic`] writes any file whole or not at all.
@@ -49,4 +53,8 @@ pub use render::{
     STUCK_COLOUR, Segment, Series, SwarmFrame, UNREACHABLE_COLOUR, colormap, font,
     isocurve_segments, render_field, render_reach_plot, save_png, write_swarm_gif,
 };
-pub use scenario::{Scenario, ScenarioFormat, Spawn, load_scenario, parse_scenario};
+pub use scenario::check_map_memory;
+pub use scenario::{
+    Format as ScenarioFormat, OutputOptions, Prepared, RobotSource, Scenario, ScenarioFile, Spawn,
+    load as load_scenario, parse as parse_scenario,
+};

@@ -149,13 +149,16 @@ fn toml_of(v: &Value) -> Option<String> {
 
 /// The invariants of a scenario that parsed (see the module docs of the parser).
 fn check_scenario(s: &swarmsteer_io::Scenario) {
-    assert!(s.max_steps >= 1);
-    assert!(s.speed.is_finite() && s.speed > 0.0);
+    assert!(s.sim.max_steps >= 1);
+    assert!(s.sim.speed.is_finite() && s.sim.speed > 0.0);
     assert!(s.dt.is_finite() && s.dt > 0.0);
-    assert!(s.target_radius.is_finite() && s.target_radius >= 0.0);
-    assert!(s.target.iter().all(|v| v.is_finite()));
-    assert!(s.noise.is_none_or(|n| n.is_finite() && n >= 0.0));
-    assert!(s.directions.is_none_or(|n| n >= 2));
+    assert!(s.target.radius.is_finite() && s.target.radius >= 0.0);
+    assert!(s.target.position.iter().all(|v| v.is_finite()));
+    assert!(s.sim.noise.is_finite() && s.sim.noise >= 0.0);
+    assert!(s.sim.directions.is_none_or(|n| (2..=3600).contains(&n)));
+    // Every check the core makes was made.
+    assert!(s.sim.validate().is_ok() && s.field.validate().is_ok());
+    assert!(s.spawn.validate().is_ok() && s.target.validate().is_ok());
     assert!(s.robot_count() >= 1);
     match &s.spawn {
         Spawn::Points(p) => assert!(p.iter().flatten().all(|v| v.is_finite())),

@@ -11,11 +11,11 @@ use super::field::{FIELD_FILES, compute};
 use super::run::{RUN_FILES, Simulated, attach_coils, simulate_run, write_reach_plot, write_run};
 use crate::cli::DemoArgs;
 use crate::output::OutputDir;
-use crate::scenario::builtin;
 use swarmsteer_core::actuation::ActuatorParams;
 use swarmsteer_core::motion::Motion;
 use swarmsteer_core::sim::Preset;
 use swarmsteer_core::steer::PolicySpec;
+use swarmsteer_io::scenario::builtin;
 
 /// The field variants shown for each map: (folder suffix, label, parameters).
 fn variants() -> Vec<(&'static str, &'static str, FieldParams)> {
@@ -176,7 +176,7 @@ fn steering(args: &DemoArgs) -> Result<()> {
 
 /// Trials of the paper's mean-shift under the `paper-rig` preset: what the paper's
 /// rig showed.
-fn paper_rig(args: &DemoArgs, prepared: Vec<crate::scenario::Prepared>) -> Result<()> {
+fn paper_rig(args: &DemoArgs, prepared: Vec<swarmsteer_io::Prepared>) -> Result<()> {
     const TRIALS: usize = 20;
     let preset = Preset::named("paper-rig")?;
     let output = crate::cli::RunOutput {

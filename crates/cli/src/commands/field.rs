@@ -7,13 +7,13 @@ use anyhow::Result;
 use serde::Serialize;
 use swarmsteer_core::field::reach_fraction;
 use swarmsteer_core::{
-    Boundary, Field, FieldParams, FieldSolver, FieldStats, Grid2, Pde, Sampling, SolverKind, Target,
+    Boundary, Field, FieldParams, FieldSolver, FieldStats, Grid2, Pde, Sampling, Target,
 };
 use swarmsteer_io::{
     FieldView, LoadOptions, RenderOptions, load_map, render_field, save_png, write_npy_f64,
 };
 
-use crate::cli::{BoundaryArg, FieldArgs, FieldOptions, MapArgs, PdeArg, SolverArg};
+use crate::cli::{FieldArgs, FieldOptions, MapArgs};
 use crate::output::OutputDir;
 
 /// Files written by `field`.
@@ -97,30 +97,11 @@ impl FieldReport {
     }
 }
 
-/// Bytes a field of `pixels` pixels needs with `params` (map, grid rings, solver
-/// hierarchy, φ, δ, directions, picture): peak memory of `field` on an all-free
-/// 1024² map was 213 B per pixel (biharmonic, multigrid), 190 B (harmonic) and
-/// 910 B (harmonic, direct); these are rounded up, and the biharmonic direct solve,
-/// whose factor fills in more, is taken as three times the harmonic one.
-pub fn field_bytes(pixels: u64, params: &FieldParams) -> u64 {
-    let per_pixel = match (params.solver, params.pde) {
-        (SolverKind::Multigrid, _) => 250,
-        (SolverKind::Direct, Pde::Harmonic) => 1_000,
-        (SolverKind::Direct, Pde::Biharmonic) => 3_000,
-    };
-    pixels.saturating_mul(per_pixel)
-}
-
 /// Refuse a map whose field would need more memory than the limit, from its size
 /// alone (before it is decoded).
 pub fn check_map_size(path: &Path, params: &FieldParams) -> Result<()> {
-    if let Some((w, h)) = swarmsteer_io::map_size(path)? {
-        crate::output::check_memory(
-            || format!("the field of the {w}×{h} map '{}'", path.display()),
-            field_bytes(w as u64 * h as u64, params),
-        )?;
-    }
-    Ok(())
+    swarmsteer_io::check_map_memory(path, params, crate::output::memory_limit())
+        .map_err(crate::output::lib_error)
 }
 
 /// Read a map file into a grid.
@@ -148,7 +129,7 @@ pub fn read_map(path: &Path, args: &MapArgs) -> Result<Grid2> {
                 path.display()
             )
         },
-        field_bytes(map.free.len() as u64, &FieldParams::default()),
+        FieldParams::default().estimated_bytes(map.free.len() as u64),
     )?;
     Grid2::new([map.width, map.height], &map.free)
         .map_err(|e| anyhow::anyhow!("map '{}': {e}", path.display()))
@@ -157,18 +138,9 @@ pub fn read_map(path: &Path, args: &MapArgs) -> Result<Grid2> {
 /// The field parameters given on the command line.
 pub fn params(args: &FieldOptions) -> FieldParams {
     FieldParams {
-        pde: match args.pde {
-            PdeArg::Harmonic => Pde::Harmonic,
-            PdeArg::Biharmonic => Pde::Biharmonic,
-        },
-        boundary: match args.boundary {
-            BoundaryArg::Distance => Boundary::Distance,
-            BoundaryArg::Constant => Boundary::Constant,
-        },
-        solver: match args.solver {
-            SolverArg::Multigrid => SolverKind::Multigrid,
-            SolverArg::Direct => SolverKind::Direct,
-        },
+        pde: args.pde.into(),
+        boundary: args.boundary.into(),
+        solver: args.solver.into(),
         tolerance: args.tolerance,
         geodesic_guard_deg: args.geodesic_guard,
         ..FieldParams::default()
@@ -242,7 +214,7 @@ pub fn compute(
     let [width, height] = grid.shape();
     crate::output::check_memory(
         || format!("the field of the {width}×{height} map '{name}'"),
-        field_bytes(width as u64 * height as u64, &params),
+        params.estimated_bytes(width as u64 * height as u64),
     )?;
     let solver = FieldSolver::new(grid, params.clone())?;
     let field = solver.solve(&target)?;

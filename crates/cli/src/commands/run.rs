@@ -5,7 +5,7 @@ use std::path::Path;
 
 use anyhow::{Result, anyhow, bail};
 use serde::Serialize;
-use swarmsteer_core::actuation::{Actuator, CoilPlan, TimeContext};
+use swarmsteer_core::actuation::CoilPlan;
 use swarmsteer_core::sim::{
     Arrival, Driver, RobotModel, RobotState, RunOutcome, SimParams, StepRecord, Swarm, simulate,
 };
@@ -15,9 +15,10 @@ use swarmsteer_io::{
     write_swarm_gif,
 };
 
+use swarmsteer_io::scenario::{self, Prepared, Scenario};
+
 use crate::cli::{ReplayArgs, RunArgs, SimOverrides, TrialArgs};
-use crate::output::{OutputDir, UsageError};
-use crate::scenario::{Prepared, RobotSource, load};
+use crate::output::{OutputDir, UsageError, lib_error, memory_limit};
 
 /// The report of one run (`report.json`).
 #[derive(Debug, Clone, Serialize)]
@@ -85,21 +86,23 @@ pub struct RunReport {
 /// `noise`; the scenario's `[robots]` keys still apply) and then the command-line
 /// overrides to the scenario's settings. A combination the settings do not allow
 /// (e.g. grid motion with 6 directions) is a malformed command line.
-pub fn apply_model(
-    sim: &mut SimParams,
-    robots: &RobotSource,
-    o: &SimOverrides,
-    t: &TrialArgs,
-) -> Result<()> {
+pub fn apply_model(scenario: &mut Scenario, o: &SimOverrides, t: &TrialArgs) -> Result<()> {
     if let Some(name) = &t.preset {
         // The command line wins over the file: the preset's Brownian σ replaces the
         // scenario's `noise` (`--noise` overrides it in turn).
-        let (model, _) = robots.resolve(Some(name))?;
-        sim.robots = model;
-        sim.noise = swarmsteer_core::sim::Preset::named(name)?.noise;
+        scenario.apply_preset(name)?;
     }
-    apply_overrides(sim, o)?;
+    apply_overrides(&mut scenario.sim, o)?;
     Ok(())
+}
+
+/// Load the scenario's map, solve its field and place its robots (see
+/// [`scenario::prepare`]), warning when the solver stopped short of its tolerance.
+pub fn prepare(scenario: Scenario) -> Result<Prepared> {
+    let prep = scenario::prepare(scenario, memory_limit()).map_err(lib_error)?;
+    let stats = prep.field.stats();
+    super::field::warn_unconverged(stats.converged, stats.residual, stats.tolerance);
+    Ok(prep)
 }
 
 /// Apply command-line overrides to the scenario's settings.
@@ -153,17 +156,9 @@ pub struct Simulated {
 /// misses the plan's direction) is returned as the error, naming the step and the
 /// axis; the run itself is kept.
 pub fn attach_coils(prep: &Prepared, run: &mut Simulated) -> Result<()> {
-    let Some(params) = &prep.actuator else {
+    let Some(actuator) = prep.make_actuator()? else {
         return Ok(());
     };
-    let actuator = Actuator::new(
-        params,
-        TimeContext {
-            dt: prep.dt,
-            pixel_size_um: prep.pixel_size_um,
-            speed_px: prep.sim.speed,
-        },
-    )?;
     let plan: Vec<[f64; 2]> = run.outcome.steps.iter().map(|s| s.direction).collect();
     crate::output::check_memory(
         || format!("the coil plan of {} steps", plan.len()),
@@ -416,41 +411,39 @@ fn print_table(reports: &[RunReport]) -> Result<()> {
 pub fn run(args: &RunArgs) -> Result<()> {
     // Everything that does not need the map is checked first: the scenario, the
     // overrides, the policies, the output folders and the memory.
-    let mut loaded = load(&args.scenario)?;
-    apply_model(&mut loaded.sim, &loaded.robots, &args.sim, &args.trials)?;
-    if !loaded.policy_given {
-        loaded.policy = PolicySpec::default_for(loaded.sim.motion);
-    }
+    let mut loaded = scenario::load(&args.scenario)?;
+    apply_model(&mut loaded, &args.sim, &args.trials)?;
+    // The scenario's policy (with its parameters), else the motion model's default.
+    let own = loaded.policy();
     let policies: Vec<PolicySpec> = match args.policy.as_deref() {
-        None => vec![loaded.policy.clone()],
+        None => vec![own.clone()],
         Some("all") => PolicySpec::names_for(loaded.sim.motion)
             .iter()
             .map(|n| {
-                if *n == loaded.policy.name() {
-                    Ok(loaded.policy.clone())
+                if *n == own.name() {
+                    Ok(own.clone())
                 } else {
                     PolicySpec::from_name(n)
                 }
             })
             .collect::<Result<_, _>>()?,
-        Some(name) => vec![if name == loaded.policy.name() {
-            loaded.policy.clone()
+        Some(name) => vec![if name == own.name() {
+            own.clone()
         } else {
             PolicySpec::from_name(name)?
         }],
     };
     if let Some(n) = args.trials.trials {
-        loaded.check_memory(rayon::current_num_threads().min(n))?;
-        loaded.check_trials_memory(n)?;
+        check_memory(&loaded, rayon::current_num_threads().min(n), Some(n))?;
         let outs = super::trials::prepare_outputs(
             &args.output,
             policies.iter().map(|p| p.name()),
             policies.len() > 1,
         )?;
-        let prep = loaded.build()?;
+        let prep = prepare(loaded)?;
         return super::trials::run_policies(&prep, &policies, n, &args.output, outs);
     }
-    loaded.check_memory(1)?;
+    check_memory(&loaded, 1, None)?;
     let several = policies.len() > 1;
     // Check the output folders before the (possibly long) runs; they are made only
     // when there is something to write.
@@ -472,7 +465,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
             ))
         }
     };
-    let prep = loaded.build()?;
+    let prep = prepare(loaded)?;
     let gif = prep.output.gif && !args.output.no_gif;
     let mut runs = Vec::new();
     let mut coil_errors = Vec::new();
@@ -528,6 +521,17 @@ pub fn run(args: &RunArgs) -> Result<()> {
     Ok(())
 }
 
+/// Refuse a run (`parallel` at once, `trials` in all) above the memory limit.
+fn check_memory(sc: &Scenario, parallel: usize, trials: Option<usize>) -> Result<()> {
+    sc.check_memory(parallel, memory_limit())
+        .map_err(lib_error)?;
+    if let Some(n) = trials {
+        sc.check_trials_memory(n, memory_limit())
+            .map_err(lib_error)?;
+    }
+    Ok(())
+}
+
 fn warn_unreachable(reports: &[RunReport]) {
     if let Some(r) = reports.first().filter(|r| r.unreachable > 0) {
         eprintln!(
@@ -540,8 +544,8 @@ fn warn_unreachable(reports: &[RunReport]) {
 /// Run `swarmsteer replay`.
 pub fn replay(args: &ReplayArgs) -> Result<()> {
     let plan = read_plan(&args.plan)?;
-    let mut loaded = load(&args.scenario)?;
-    apply_model(&mut loaded.sim, &loaded.robots, &args.sim, &args.trials)?;
+    let mut loaded = scenario::load(&args.scenario)?;
+    apply_model(&mut loaded, &args.sim, &args.trials)?;
     // The step limit is the scenario's (or --max-steps); a shorter plan ends sooner.
     if plan.len() > loaded.sim.max_steps {
         eprintln!(
@@ -556,13 +560,12 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
         );
     }
     if let Some(n) = args.trials.trials {
-        loaded.check_memory(rayon::current_num_threads().min(n))?;
-        loaded.check_trials_memory(n)?;
+        check_memory(&loaded, rayon::current_num_threads().min(n), Some(n))?;
         let outs = super::trials::prepare_outputs(&args.output, ["replay"].into_iter(), false)?;
-        let prep = loaded.build()?;
+        let prep = prepare(loaded)?;
         return super::trials::run_plan(&prep, &plan, n, &args.output, outs);
     }
-    loaded.check_memory(1)?;
+    check_memory(&loaded, 1, None)?;
     let out = match &args.output.out {
         Some(d) => Some(OutputDir::prepare(
             d,
@@ -571,7 +574,7 @@ pub fn replay(args: &ReplayArgs) -> Result<()> {
         )?),
         None => None,
     };
-    let prep = loaded.build()?;
+    let prep = prepare(loaded)?;
     let gif = prep.output.gif && !args.output.no_gif;
     let run = simulate_run(&prep, &prep.sim, None, Some(&plan), prep.output.frames)?;
     if let Some(out) = &out {

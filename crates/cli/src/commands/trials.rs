@@ -13,7 +13,7 @@ use swarmsteer_io::{Series, render_reach_plot, save_png};
 
 use crate::cli::RunOutput;
 use crate::output::OutputDir;
-use crate::scenario::Prepared;
+use swarmsteer_io::Prepared;
 
 /// One trial in `trials.json`.
 #[derive(Debug, Clone, Serialize)]

@@ -93,6 +93,21 @@ impl FieldParams {
         })
     }
 
+    /// Bytes the field of a map with `pixels` pixels needs with these parameters
+    /// (map, grid rings, solver hierarchy, φ, δ, directions, picture), for refusing a
+    /// map before it is decoded. Peak memory on an all-free 1024² map was 213 B per
+    /// pixel (biharmonic, multigrid), 190 B (harmonic) and 910 B (harmonic, direct);
+    /// these are rounded up, and the biharmonic direct solve, whose factor fills in
+    /// more, is taken as three times the harmonic one.
+    pub fn estimated_bytes(&self, pixels: u64) -> u64 {
+        let per_pixel = match (self.solver, self.pde) {
+            (SolverKind::Multigrid, _) => 250,
+            (SolverKind::Direct, Pde::Harmonic) => 1_000,
+            (SolverKind::Direct, Pde::Biharmonic) => 3_000,
+        };
+        pixels.saturating_mul(per_pixel)
+    }
+
     /// Check every numeric parameter.
     ///
     /// # Errors

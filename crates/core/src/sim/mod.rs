@@ -23,7 +23,7 @@ pub use crate::motion::{
     Arrival, Motion, PRESETS, Preset, Response, RobotModel, slide, slide_path, slide_with_contact,
     trial_seed,
 };
-pub use spawn::spawn_in_regions;
+pub use spawn::{Spawn, spawn_in_regions};
 pub use trials::{Summary, TrialDriver, reach_band, run_trials};
 
 use crate::error::{CoreError, non_negative, positive};

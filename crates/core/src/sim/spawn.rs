@@ -1,10 +1,124 @@
-//! Drawing robots at random in rectangles.
+//! Where the robots start: explicit positions, or robots drawn at random in rectangles.
 
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
 use crate::error::CoreError;
 use crate::field::Field;
+
+/// Where the robots start (the `spawn` of a scenario).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Spawn {
+    /// Explicit robot positions `[x, y]` in pixels (at least one, all finite).
+    Points(Vec<[f64; 2]>),
+    /// `count` robots drawn at random among the free positions inside the half-open
+    /// rectangles `[x0, y0, x1, y1]` (`x0 ≤ x < x1`, `y0 ≤ y < y1`), see
+    /// [`spawn_in_regions`].
+    Regions {
+        /// The rectangles (at least one, each with `x1 > x0` and `y1 > y0`).
+        regions: Vec<[f64; 4]>,
+        /// Number of robots (at least 1).
+        count: usize,
+        /// Seed of the random draw.
+        seed: u64,
+    },
+}
+
+impl Spawn {
+    /// Number of robots this spawn produces.
+    pub fn robot_count(&self) -> usize {
+        match self {
+            Spawn::Points(points) => points.len(),
+            Spawn::Regions { count, .. } => *count,
+        }
+    }
+
+    /// Check what can be checked without a map: at least one robot, finite
+    /// coordinates, non-empty rectangles.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidSpawn`] naming the point, the region or the count.
+    pub fn validate(&self) -> Result<(), CoreError> {
+        match self {
+            Spawn::Points(points) => {
+                if points.is_empty() {
+                    return Err(invalid("points", "no robots: the list is empty".into()));
+                }
+                for (i, p) in points.iter().enumerate() {
+                    if let Some(k) = p.iter().position(|v| !v.is_finite()) {
+                        return Err(invalid(
+                            &format!("points[{i}][{k}]"),
+                            format!("must be a finite number, found {}", p[k]),
+                        ));
+                    }
+                }
+                Ok(())
+            }
+            Spawn::Regions { regions, count, .. } => check_regions(regions, *count),
+        }
+    }
+
+    /// The start positions on `field`: the points as given, or the robots drawn in the
+    /// regions.
+    ///
+    /// # Errors
+    /// As [`Spawn::validate`], and [`CoreError::EmptyRegion`] for a region without a
+    /// usable node.
+    pub fn place(&self, field: &Field<2>) -> Result<Vec<[f64; 2]>, CoreError> {
+        self.validate()?;
+        match self {
+            Spawn::Points(points) => Ok(points.clone()),
+            Spawn::Regions {
+                regions,
+                count,
+                seed,
+            } => spawn_in_regions(field, regions, *count, *seed),
+        }
+    }
+}
+
+fn invalid(key: &str, reason: String) -> CoreError {
+    CoreError::InvalidSpawn {
+        key: key.to_string(),
+        reason,
+    }
+}
+
+/// At least one robot and one region, finite and non-empty rectangles.
+fn check_regions(regions: &[[f64; 4]], count: usize) -> Result<(), CoreError> {
+    if count == 0 {
+        return Err(invalid(
+            "count",
+            "no robots: must be at least 1, found 0".into(),
+        ));
+    }
+    if regions.is_empty() {
+        return Err(invalid("regions", "must list at least one region".into()));
+    }
+    for (i, r) in regions.iter().enumerate() {
+        let key = format!("regions[{i}]");
+        if let Some(k) = r.iter().position(|v| !v.is_finite()) {
+            return Err(invalid(
+                &format!("{key}[{k}]"),
+                format!("must be a finite number, found {}", r[k]),
+            ));
+        }
+        let [x0, y0, x1, y1] = *r;
+        if x1 <= x0 {
+            return Err(invalid(
+                &key,
+                format!("x1 ({x1}) must be greater than x0 ({x0})"),
+            ));
+        }
+        if y1 <= y0 {
+            return Err(invalid(
+                &key,
+                format!("y1 ({y1}) must be greater than y0 ({y0})"),
+            ));
+        }
+    }
+    Ok(())
+}
 
 /// `count` robots drawn uniformly among the free nodes connected to the target
 /// inside the half-open rectangles `[x0, x1) × [y0, y1)` (all rectangles pooled,
@@ -13,7 +127,8 @@ use crate::field::Field;
 ///
 /// # Errors
 /// [`CoreError::EmptyRegion`] when the rectangles hold no usable node,
-/// [`CoreError::NoRobots`] for `count = 0`.
+/// [`CoreError::NoRobots`] for `count = 0`, [`CoreError::InvalidSpawn`] for an
+/// empty list or a rectangle that is empty or not finite.
 pub fn spawn_in_regions(
     field: &Field<2>,
     regions: &[[f64; 4]],
@@ -23,6 +138,7 @@ pub fn spawn_in_regions(
     if count == 0 {
         return Err(CoreError::NoRobots);
     }
+    check_regions(regions, count)?;
     let [w, h] = field.grid().shape();
     let mut nodes: Vec<[isize; 2]> = Vec::new();
     let mut seen = vec![false; w * h];

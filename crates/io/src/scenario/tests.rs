@@ -1,8 +1,10 @@
 use std::path::{Path, PathBuf};
 
 use serde_json::json;
+use swarmsteer_core::steer::MeanShiftParams;
+use swarmsteer_core::{Boundary, Pde};
 
-use super::*;
+use super::{Format as ScenarioFormat, load as load_scenario, parse as parse_scenario, *};
 
 fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -57,8 +59,8 @@ fn shared_channel_json() {
     assert_eq!(s.name, "channel");
     assert_eq!(s.source, data("channel.json"));
     assert_eq!(s.map, data("channel.png"));
-    assert_eq!(s.target, [35.0, 255.0]);
-    assert_eq!(s.target_radius, 10.0);
+    assert_eq!(s.target.position, [35.0, 255.0]);
+    assert_eq!(s.target.radius, 10.0);
     assert_eq!(
         s.spawn,
         Spawn::Regions {
@@ -69,12 +71,18 @@ fn shared_channel_json() {
     );
     assert_eq!(s.spawn.robot_count(), 300);
     assert_eq!(
-        (s.speed, s.max_steps, s.noise.unwrap_or(0.0), s.dt, s.seed),
+        (s.sim.speed, s.sim.max_steps, s.sim.noise, s.dt, s.sim.seed),
         (1.0, 4000, 0.0, 1.0, 0)
     );
-    assert_eq!((s.threshold, s.invert, s.pixel_size_um), (128, false, None));
-    assert_eq!((s.arrival, s.directions), (None, None));
-    assert!(s.field.is_none() && s.policy.is_none() && s.output.is_none());
+    assert_eq!(
+        (s.load.threshold, s.load.invert, s.pixel_size_um),
+        (128, false, None)
+    );
+    assert_eq!((s.sim.arrival, s.sim.directions), (Arrival::Absorb, None));
+    assert_eq!(s.field, FieldParams::default());
+    assert_eq!(s.output, OutputOptions::default());
+    assert!(s.policy.is_none() && s.actuator.is_none());
+    assert_eq!(s.policy(), PolicySpec::default());
 }
 
 #[test]
@@ -82,8 +90,8 @@ fn shared_branch_json() {
     let s = load_scenario(&data("branch.json")).unwrap();
     assert_eq!(s.name, "branch");
     assert_eq!(s.map, data("branch.png"));
-    assert_eq!(s.target, [35.0, 160.0]);
-    assert_eq!(s.target_radius, 10.0);
+    assert_eq!(s.target.position, [35.0, 160.0]);
+    assert_eq!(s.target.radius, 10.0);
     assert_eq!(
         s.spawn,
         Spawn::Regions {
@@ -98,7 +106,7 @@ fn shared_branch_json() {
         }
     );
     assert_eq!(
-        (s.speed, s.max_steps, s.noise.unwrap_or(0.0), s.dt, s.seed),
+        (s.sim.speed, s.sim.max_steps, s.sim.noise, s.dt, s.sim.seed),
         (1.0, 3000, 0.0, 1.0, 0)
     );
 }
@@ -108,7 +116,7 @@ fn shared_obstacles_json() {
     let s = load_scenario(&data("obstacles.json")).unwrap();
     assert_eq!(s.name, "obstacles");
     assert_eq!(s.map, data("obstacles.png"));
-    assert_eq!(s.target, [290.0, 160.0]);
+    assert_eq!(s.target.position, [290.0, 160.0]);
     assert_eq!(
         s.spawn,
         Spawn::Regions {
@@ -118,7 +126,7 @@ fn shared_obstacles_json() {
         }
     );
     assert_eq!(
-        (s.speed, s.max_steps, s.noise.unwrap_or(0.0), s.dt, s.seed),
+        (s.sim.speed, s.sim.max_steps, s.sim.noise, s.dt, s.sim.seed),
         (1.0, 1500, 0.0, 1.0, 0)
     );
 }
@@ -128,51 +136,64 @@ fn toml_equals_json_except_toml_only_fields() {
     let json = load_scenario(&data("channel.json")).unwrap();
     let toml = load_scenario(&data("channel.toml")).unwrap();
     assert_eq!(toml.source, data("channel.toml"));
-    assert_eq!(toml.threshold, 100);
+    assert_eq!(toml.load.threshold, 100);
     assert_eq!(toml.pixel_size_um, Some(2.5));
-    assert_eq!(toml.arrival.as_deref(), Some("continue"));
-    assert_eq!(toml.directions, Some(8));
-    assert!(toml.field.is_some() && toml.policy.is_some() && toml.output.is_some());
+    assert_eq!(toml.sim.arrival, Arrival::Continue);
+    assert_eq!(toml.sim.directions, Some(8));
+    assert!(toml.policy.is_some());
     let stripped = Scenario {
         source: json.source.clone(),
-        threshold: json.threshold,
+        load: json.load.clone(),
         pixel_size_um: None,
-        arrival: None,
-        directions: None,
-        motion: None,
-        field: None,
+        sim: SimParams {
+            arrival: Arrival::Absorb,
+            directions: None,
+            ..toml.sim.clone()
+        },
+        field: FieldParams::default(),
         policy: None,
-        output: None,
         ..toml
     };
     assert_eq!(stripped, json);
 }
 
 #[test]
-fn passthrough_tables_are_json_objects() {
+fn sections_are_the_cores_parameter_structs() {
     let s = load_scenario(&data("channel.toml")).unwrap();
     assert_eq!(
         s.field,
-        Some(json!({"pde": "biharmonic", "tolerance": 1e-8, "boundary": {"kind": "neumann"}}))
+        FieldParams {
+            pde: Pde::Biharmonic,
+            boundary: Boundary::Distance,
+            tolerance: Some(1e-8),
+            ..FieldParams::default()
+        }
     );
     assert_eq!(
         s.policy,
-        Some(json!({"name": "mean-shift", "window_deg": 60.0}))
+        Some(PolicySpec::MeanShift(MeanShiftParams {
+            window_deg: 60.0,
+            ..MeanShiftParams::default()
+        }))
     );
-    assert_eq!(s.output, Some(json!({"gif": true, "frames": 200})));
-    assert!(s.field.as_ref().unwrap().is_object());
-
-    let s = parse_toml(&format!(
-        "{TOML_BASE}spawn.points = [[1, 1]]\n[output]\nstamp = 1979-05-27T07:32:00Z\nlist = [1, 2.5, \"x\"]\n"
-    ))
-    .unwrap();
     assert_eq!(
         s.output,
-        Some(json!({"stamp": "1979-05-27T07:32:00Z", "list": [1, 2.5, "x"]}))
+        OutputOptions {
+            gif: true,
+            frames: 200
+        }
+    );
+
+    // A key a section's struct does not have is named with its section.
+    assert_err(
+        parse_toml(&format!(
+            "{TOML_BASE}spawn.points = [[1, 1]]\n[output]\nstamp = 1979-05-27T07:32:00Z\n"
+        )),
+        &["'output.stamp'", "unknown field"],
     );
     assert_err(
         parse_toml(&format!("{TOML_BASE}spawn.points = [[1, 1]]\npolicy = 3\n")),
-        &["policy", "expected a table"],
+        &["'policy'", "dir/s.toml"],
     );
     assert_err(
         parse_toml(&format!(
@@ -180,6 +201,95 @@ fn passthrough_tables_are_json_objects() {
         )),
         &["field.tolerance", "finite"],
     );
+    // Types come from serde, ranges from the core's validate, both with the key.
+    assert_err(
+        parse_toml(&format!(
+            "{TOML_BASE}spawn.points = [[1, 1]]\n[field]\npde = \"quartic\"\n"
+        )),
+        &["'field.pde'", "quartic"],
+    );
+    assert_err(
+        parse_toml(&format!(
+            "{TOML_BASE}spawn.points = [[1, 1]]\n[field]\ntolerance = 2.0\n"
+        )),
+        &["'field.tolerance'", "below 1", "found 2"],
+    );
+    assert_err(
+        parse_toml(&format!(
+            "{TOML_BASE}spawn.points = [[1, 1]]\n[policy]\nname = \"mean-shift\"\nwindow_deg = -5\n"
+        )),
+        &["'policy.window_deg'", "found -5"],
+    );
+    assert_err(
+        parse_toml(&format!(
+            "{TOML_BASE}spawn.points = [[1, 1]]\n[robots]\nstick_wall = 1.5\n"
+        )),
+        &["'robots.stick_wall'", "probability", "found 1.5"],
+    );
+    assert_err(
+        parse_toml(&format!(
+            "{TOML_BASE}spawn.points = [[1, 1]]\n[robots]\nspeed_spread = 0.1\n"
+        )),
+        &["'robots.speed_spread'", "unknown field"],
+    );
+    assert_err(
+        parse_toml(&format!(
+            "{TOML_BASE}spawn.points = [[1, 1]]\npreset = \"fast\"\n"
+        )),
+        &["'preset'", "unknown preset 'fast'", "paper-rig"],
+    );
+}
+
+#[test]
+fn a_preset_and_robots_keys_combine() {
+    let s = parse_toml(&format!(
+        "{TOML_BASE}spawn.points = [[1, 1]]\npreset = \"paper-rig\"\n[robots]\nstick_wall = 0.5\n"
+    ))
+    .unwrap();
+    let rig = swarmsteer_core::sim::Preset::named("paper-rig").unwrap();
+    assert_eq!(s.sim.robots.stick_wall, 0.5);
+    assert_eq!(s.sim.robots.speed_cv, rig.robots.speed_cv);
+    assert_eq!(s.sim.noise, rig.noise);
+    // Another preset keeps the scenario's [robots] keys on top.
+    let mut ideal = s.clone();
+    ideal.apply_preset("ideal").unwrap();
+    assert_eq!(
+        (
+            ideal.sim.robots.stick_wall,
+            ideal.sim.robots.speed_cv,
+            ideal.sim.noise
+        ),
+        (0.5, 0.0, 0.0)
+    );
+}
+
+#[test]
+fn an_out_of_range_value_is_reported_once_with_its_key() {
+    for (extra, key, reason) in [
+        (
+            json!({"speed": -1}),
+            "speed",
+            "must be a finite number > 0, found -1",
+        ),
+        (json!({"noise": -0.5}), "noise", "found -0.5"),
+        (
+            json!({"max_steps": 0}),
+            "max_steps",
+            "must be at least 1, found 0",
+        ),
+        (json!({"directions": 5000}), "directions", "at most 3600"),
+        (json!({"target_radius": -2}), "target_radius", "found -2"),
+    ] {
+        let msg = parse_json(&json_with(extra)).unwrap_err().to_string();
+        assert!(
+            msg.starts_with(&format!("scenario 'dir/s.json': key '{key}': ")),
+            "{msg}"
+        );
+        assert!(msg.contains(reason), "{msg}");
+        // Checked once: one key named, not wrapped by a second check's message.
+        assert_eq!(msg.matches("key '").count(), 1, "{msg}");
+        assert!(!msg.contains("invalid parameter"), "{msg}");
+    }
 }
 
 #[test]
@@ -190,16 +300,14 @@ fn defaults_and_points() {
     assert_eq!(s.spawn, Spawn::Points(vec![[1.0, 2.0], [3.0, 4.0]]));
     assert_eq!(s.spawn.robot_count(), 2);
     assert_eq!(
-        (
-            s.target_radius,
-            s.speed,
-            s.noise.unwrap_or(0.0),
-            s.dt,
-            s.seed
-        ),
+        (s.target.radius, s.sim.speed, s.sim.noise, s.dt, s.sim.seed),
         (0.0, 1.0, 0.0, 1.0, 0)
     );
-    assert_eq!((s.threshold, s.invert), (128, false));
+    assert_eq!((s.load.threshold, s.load.invert), (128, false));
+    assert_eq!(
+        (s.sim.motion, s.sim.arrival),
+        (Motion::Slide, Arrival::Absorb)
+    );
 
     // null counts as missing; integral floats are integers; regions seed defaults to 0.
     let s = parse_json(&json_with(json!({
@@ -207,7 +315,7 @@ fn defaults_and_points() {
         "spawn": {"regions": [[0, 0, 5, 5]], "count": 3}
     })))
     .unwrap();
-    assert_eq!((s.speed, s.max_steps), (1.0, 4000));
+    assert_eq!((s.sim.speed, s.sim.max_steps), (1.0, 4000));
     assert_eq!(
         s.spawn,
         Spawn::Regions {
@@ -343,7 +451,7 @@ fn syntax_errors_have_line_and_column() {
 fn unknown_keys() {
     assert_err(
         parse_json(&json_with(json!({"sped": 1}))),
-        &["'sped'", "unknown key", "dir/s.json"],
+        &["'sped'", "unknown field", "dir/s.json"],
     );
     assert_err(
         parse_json(&json_with(json!({"threshold": 100}))),
@@ -351,11 +459,11 @@ fn unknown_keys() {
     );
     assert_err(
         parse_toml(&format!("{TOML_BASE}colour = 1\nspawn.points = [[1, 1]]\n")),
-        &["'colour'", "unknown key", "dir/s.toml"],
+        &["'colour'", "unknown field", "dir/s.toml"],
     );
     assert_err(
         parse_json(&json_with(json!({"spawn": {"points": [[1, 1]], "cnt": 3}}))),
-        &["'spawn.cnt'", "unknown key"],
+        &["'spawn.cnt'", "unknown field"],
     );
 }
 
@@ -466,13 +574,15 @@ fn bad_spawn() {
 #[test]
 fn arrival_and_directions() {
     let ok = parse_toml(&format!(
-        "{TOML_BASE}arrival = \"absorb\"\ndirections = 2\nmotion = \"grid\"\nspawn.points = [[1, 1]]\n"
+        "{TOML_BASE}arrival = \"continue\"\ndirections = 4\nmotion = \"grid\"\nspawn.points = [[1, 1]]\n"
     ))
     .unwrap();
     assert_eq!(
-        (ok.arrival.as_deref(), ok.directions, ok.motion.as_deref()),
-        (Some("absorb"), Some(2), Some("grid"))
+        (ok.sim.arrival, ok.sim.directions, ok.sim.motion),
+        (Arrival::Continue, Some(4), Motion::Grid)
     );
+    // Under grid motion the default policy gathers.
+    assert_eq!(ok.policy().name(), "gather");
     for (line, key) in [
         ("motion = \"hover\"", "'motion'"),
         ("motion = 3", "'motion'"),
@@ -480,6 +590,7 @@ fn arrival_and_directions() {
         ("arrival = 1", "'arrival'"),
         ("directions = 1", "'directions'"),
         ("directions = -4", "'directions'"),
+        ("motion = \"grid\"\ndirections = 6", "'directions'"),
     ] {
         assert_err(
             parse_toml(&format!("{TOML_BASE}{line}\nspawn.points = [[1, 1]]\n")),
@@ -509,9 +620,9 @@ fn duplicate_json_keys_are_errors_at_any_depth() {
 #[test]
 fn a_byte_order_mark_is_accepted_in_json_and_toml() {
     let text = format!("\u{feff}{}", json_with(json!({})));
-    assert_eq!(parse_json(&text).unwrap().max_steps, 100);
+    assert_eq!(parse_json(&text).unwrap().sim.max_steps, 100);
     let toml = format!("\u{feff}{TOML_BASE}spawn.points = [[1, 2]]\n");
-    assert_eq!(parse_toml(&toml).unwrap().max_steps, 100);
+    assert_eq!(parse_toml(&toml).unwrap().sim.max_steps, 100);
 }
 
 #[test]

@@ -7,13 +7,13 @@ use serde_json::{Map, Number, Value};
 use crate::IoError;
 
 /// The scenario file being read, for error messages.
-pub(super) struct Cx<'a> {
-    pub(super) path: &'a Path,
+pub(crate) struct Cx<'a> {
+    pub(crate) path: &'a Path,
 }
 
 impl Cx<'_> {
     /// An [`IoError::ScenarioKey`] for `key`.
-    pub(super) fn err(&self, key: &str, reason: impl Into<String>) -> IoError {
+    pub(crate) fn err(&self, key: &str, reason: impl Into<String>) -> IoError {
         IoError::ScenarioKey {
             path: self.path.to_path_buf(),
             key: key.to_string(),
@@ -30,165 +30,68 @@ impl Cx<'_> {
             message,
         }
     }
+}
 
-    pub(super) fn required(&self, key: &str, value: Option<Value>) -> Result<Value, IoError> {
-        value.ok_or_else(|| self.err(key, "missing (required)"))
-    }
-
-    pub(super) fn non_empty_string(&self, key: &str, value: &Value) -> Result<String, IoError> {
-        match value {
-            Value::String(s) if s.is_empty() => Err(self.err(key, "must not be empty")),
-            Value::String(s) => Ok(s.clone()),
-            other => Err(self.err(key, format!("expected a string, found {}", describe(other)))),
-        }
-    }
-
-    /// A string that is one of `choices`.
-    pub(super) fn one_of(
-        &self,
-        key: &str,
-        value: &Value,
-        choices: [&str; 2],
-    ) -> Result<String, IoError> {
-        let a = self.non_empty_string(key, value)?;
-        if choices.contains(&a.as_str()) {
-            Ok(a)
-        } else {
-            Err(self.err(
-                key,
-                format!(
-                    "expected \"{}\" or \"{}\", found {a:?}",
-                    choices[0], choices[1]
-                ),
-            ))
-        }
-    }
-
-    pub(super) fn boolean(&self, key: &str, value: &Value) -> Result<bool, IoError> {
-        value.as_bool().ok_or_else(|| {
-            self.err(
-                key,
-                format!("expected true or false, found {}", describe(value)),
-            )
-        })
-    }
-
-    /// A finite number (JSON numbers always are; TOML's `nan`/`inf` are rejected earlier).
-    pub(super) fn number(&self, key: &str, value: &Value) -> Result<f64, IoError> {
-        match value.as_f64() {
-            Some(x) if x.is_finite() => Ok(x),
-            Some(x) => Err(self.err(key, format!("must be a finite number, found {x}"))),
-            None => Err(self.err(key, format!("expected a number, found {}", describe(value)))),
-        }
-    }
-
-    pub(super) fn positive(&self, key: &str, value: &Value) -> Result<f64, IoError> {
-        let x = self.number(key, value)?;
-        if x > 0.0 {
-            Ok(x)
-        } else {
-            Err(self.err(key, format!("must be greater than 0, found {x}")))
-        }
-    }
-
-    pub(super) fn non_negative(&self, key: &str, value: &Value) -> Result<f64, IoError> {
-        let x = self.number(key, value)?;
-        if x >= 0.0 {
-            Ok(x)
-        } else {
-            Err(self.err(key, format!("must not be negative, found {x}")))
-        }
-    }
-
-    /// A non-negative integer; integral floats such as `4000.0` are accepted.
-    pub(super) fn integer(&self, key: &str, value: &Value) -> Result<u64, IoError> {
-        if let Some(n) = value.as_u64() {
-            return Ok(n);
-        }
-        if let Some(n) = value.as_i64() {
-            return Err(self.err(key, format!("must not be negative, found {n}")));
-        }
-        match value.as_f64() {
-            // 2^64 is exactly representable; anything below it that is integral fits.
-            Some(x) if x.fract() == 0.0 && (0.0..18_446_744_073_709_551_616.0).contains(&x) => {
-                Ok(x as u64)
-            }
-            Some(x) if x < 0.0 => Err(self.err(key, format!("must not be negative, found {x}"))),
-            _ => Err(self.err(
-                key,
-                format!("expected an integer, found {}", describe(value)),
-            )),
-        }
-    }
-
-    /// An integer ≥ `min` that fits a `usize`.
-    pub(super) fn count_at_least(
-        &self,
-        key: &str,
-        value: &Value,
-        min: u64,
-    ) -> Result<usize, IoError> {
-        let n = self.integer(key, value)?;
-        if n < min {
-            return Err(self.err(key, format!("must be at least {min}, found {n}")));
-        }
-        usize::try_from(n).map_err(|_| self.err(key, format!("too large: {n}")))
-    }
-
-    pub(super) fn array<'v>(&self, key: &str, value: &'v Value) -> Result<&'v [Value], IoError> {
-        value
-            .as_array()
-            .map(Vec::as_slice)
-            .ok_or_else(|| self.err(key, format!("expected an array, found {}", describe(value))))
-    }
-
-    fn numbers<const N: usize>(
-        &self,
-        key: &str,
-        value: &Value,
-        shape: &str,
-    ) -> Result<[f64; N], IoError> {
-        let list = match value.as_array() {
-            Some(list) if list.len() == N => list,
-            _ => return Err(self.err(key, format!("expected {shape}, found {}", describe(value)))),
+/// Deserializes `value` into `T`, naming the key of the first error as a dotted path
+/// under `section` (`speed`, `spawn.points[3]`, `policy.window`). Integral floats
+/// (`4000.0`) are accepted where an integer is expected.
+pub(crate) fn typed<T: serde::de::DeserializeOwned>(
+    cx: &Cx,
+    section: &str,
+    mut value: Value,
+) -> Result<T, IoError> {
+    integral_floats_to_integers(&mut value);
+    serde_path_to_error::deserialize(value).map_err(|e| {
+        let mut key = match e.path().to_string().as_str() {
+            "." => String::new(),
+            p => p.to_string(),
         };
-        let mut out = [0.0; N];
-        for (i, v) in list.iter().enumerate() {
-            out[i] = self.number(&format!("{key}[{i}]"), v)?;
+        let message = e.inner().to_string();
+        // A missing field is reported at its table; name the field itself.
+        if let Some(field) = message
+            .strip_prefix("missing field `")
+            .and_then(|m| m.strip_suffix('`'))
+        {
+            key = join(&key, field);
+            return cx.err(&join(section, &key), "missing (required)");
         }
-        Ok(out)
-    }
+        let key = join(section, &key);
+        cx.err(if key.is_empty() { "(top level)" } else { &key }, message)
+    })
+}
 
-    /// `[x, y]` with finite coordinates.
-    pub(super) fn point(&self, key: &str, value: &Value) -> Result<[f64; 2], IoError> {
-        self.numbers(key, value, "[x, y]")
+fn join(a: &str, b: &str) -> String {
+    match (a.is_empty(), b.is_empty()) {
+        (true, _) => b.to_string(),
+        (_, true) => a.to_string(),
+        _ if b.starts_with('[') => format!("{a}{b}"),
+        _ => format!("{a}.{b}"),
     }
+}
 
-    /// `[x0, y0, x1, y1]` with finite values, `x1 > x0` and `y1 > y0`.
-    pub(super) fn region(&self, key: &str, value: &Value) -> Result<[f64; 4], IoError> {
-        let r = self.numbers(key, value, "[x0, y0, x1, y1]")?;
-        let [x0, y0, x1, y1] = r;
-        if x1 <= x0 {
-            return Err(self.err(key, format!("x1 ({x1}) must be greater than x0 ({x0})")));
+/// Integral floats become integers (JSON has one number type; `max_steps = 4000.0` is
+/// the integer 4000). Float fields accept integers, so nothing is lost.
+fn integral_floats_to_integers(value: &mut Value) {
+    match value {
+        Value::Number(n) if n.is_f64() => {
+            let x = n.as_f64().unwrap_or(f64::NAN);
+            if x.fract() == 0.0 {
+                // 2^64 and -2^63 are exactly representable; anything within fits.
+                if (0.0..18_446_744_073_709_551_616.0).contains(&x) {
+                    *value = Value::from(x as u64);
+                } else if (-9_223_372_036_854_775_808.0..0.0).contains(&x) {
+                    *value = Value::from(x as i64);
+                }
+            }
         }
-        if y1 <= y0 {
-            return Err(self.err(key, format!("y1 ({y1}) must be greater than y0 ({y0})")));
-        }
-        Ok(r)
-    }
-
-    /// A table (JSON object), returned as is.
-    pub(super) fn table(&self, key: &str, value: Value) -> Result<Value, IoError> {
-        if value.is_object() {
-            Ok(value)
-        } else {
-            Err(self.err(key, format!("expected a table, found {}", describe(&value))))
-        }
+        Value::Array(list) => list.iter_mut().for_each(integral_floats_to_integers),
+        Value::Object(map) => map.values_mut().for_each(integral_floats_to_integers),
+        _ => {}
     }
 }
 
 /// A short description of a value for "expected ..., found ..." messages.
-pub(super) fn describe(value: &Value) -> String {
+pub(crate) fn describe(value: &Value) -> String {
     match value {
         Value::Null => "null".to_string(),
         Value::Bool(b) => b.to_string(),
