@@ -270,7 +270,7 @@ pub struct TrialArgs {
     pub trials: Option<usize>,
     /// Robot model preset: ideal or paper-rig [default: the scenario's]. It sets the
     /// robot model and the Brownian noise σ (replacing the scenario's `noise`;
-    /// --noise overrides it); the scenario's [robots] keys still apply.
+    /// --noise overrides it); the scenario's `[robots]` keys still apply.
     #[arg(long, value_name = "NAME", value_parser = parse::preset)]
     pub preset: Option<String>,
 }

@@ -61,7 +61,7 @@
 //!
 //! | key | type | default | meaning |
 //! |---|---|---|---|
-//! | `threshold` | integer 0–255 | `128` | map image threshold: a pixel is free when its luma is greater (see [`LoadOptions`](crate::LoadOptions)) |
+//! | `threshold` | integer 0–255 | `128` | map image threshold: a pixel is free when its luma is greater (see [`LoadOptions`]) |
 //! | `invert` | boolean | `false` | swap free and obstacle when loading the map |
 //! | `pixel_size_um` | number > 0 | none | physical size of one pixel, µm (for labels) |
 //! | `[field]` | table | the paper's field | governing-field settings (`pde`, `boundary`, `solver`, `tolerance`, ...) |
