@@ -40,7 +40,7 @@
 //! * `{"points": [[x, y], ...]}` — explicit robots (at least one), each with finite
 //!   coordinates; or
 //! * `{"regions": [[x0, y0, x1, y1], ...], "count": N, "seed": S}` — `N ≥ 1` robots drawn
-//!   at random (by the caller) in half-open rectangles `x0 ≤ x < x1`, `y0 ≤ y < y1`, each
+//!   at random (by [`prepare`]) in half-open rectangles `x0 ≤ x < x1`, `y0 ≤ y < y1`, each
 //!   with `x1 > x0` and `y1 > y0`; `seed` defaults to `0`. `count` and `seed` are not
 //!   allowed with `points`.
 //!
