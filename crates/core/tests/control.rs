@@ -289,3 +289,21 @@ fn unusable_positions_are_counted_and_nothing_left_means_hold() {
         Err(CoreError::InvalidParameter { name: "budget", .. })
     ));
 }
+
+#[test]
+fn coordinates_far_outside_any_map_are_nowhere_not_a_crash() {
+    let (solver, target, _) = vessel(0);
+    let field = solver.solve(&target).unwrap();
+    let roll = SimParams::default().rollout(&field);
+    for p in [
+        [-1e300, 5.0],
+        [5.0, 1e300],
+        [f64::MAX, f64::MIN],
+        [9.3e18, -9.3e18],
+    ] {
+        assert_eq!(field.sample_with_distance(p), None, "{p:?}");
+        assert_eq!(field.distance_at_point(p), None, "{p:?}");
+        assert_eq!(field.sample(p, Default::default()), None, "{p:?}");
+        let _ = roll.step(p, [1.0, 0.0], 1.0);
+    }
+}

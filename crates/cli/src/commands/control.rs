@@ -14,11 +14,11 @@ use std::time::Duration;
 use anyhow::Result;
 use serde::Deserialize;
 use swarmsteer_core::control::{Answer, Controller};
-use swarmsteer_core::sim::{Arrival, SimParams};
+use swarmsteer_core::sim::SimParams;
 use swarmsteer_core::steer::PolicySpec;
 use swarmsteer_core::{FieldSolver, Target};
 
-use crate::cli::{ArrivalArg, ControlArgs};
+use crate::cli::ControlArgs;
 use crate::commands::field::{params, read_map};
 
 #[derive(Deserialize)]
@@ -44,10 +44,7 @@ pub fn controller(args: &ControlArgs) -> Result<Controller<2>> {
     };
     let sim = SimParams {
         speed: args.speed,
-        arrival: match args.arrival {
-            ArrivalArg::Absorb => Arrival::Absorb,
-            ArrivalArg::Continue => Arrival::Continue,
-        },
+        arrival: args.arrival.arrival(),
         directions: args.directions,
         seed: args.seed,
         motion,

@@ -110,7 +110,7 @@ impl<const D: usize> Field<D> {
         for m in 0..n {
             let mut c = base;
             for (k, ck) in c.iter_mut().enumerate() {
-                *ck += ((m >> k) & 1) as isize;
+                *ck = ck.saturating_add(((m >> k) & 1) as isize);
             }
             if layout.contains(c) {
                 index[m] = layout.index_signed(c);
@@ -209,7 +209,7 @@ impl<const D: usize> Field<D> {
                 return None;
             }
             base[k] = crate::grid::floor_to_isize(p[k]);
-            upper[k] = base[k] + 1;
+            upper[k] = base[k].saturating_add(1);
             frac[k] = p[k] - base[k] as f64;
         }
         if !layout.contains(base) || !layout.contains(upper) {
