@@ -30,7 +30,7 @@
 //!
 //! Measured on the example scenarios (see the README): every robot home on the
 //! channel, branch and obstacle maps, with and without noise σ = 0.3 (1427, 611 and
-//! 1026 steps without noise, where mean-shift needs 2771, 526 and strands 3 % on the
+//! 979 steps without noise, where mean-shift needs 2771, 526 and strands 3 % on the
 //! obstacle map). It costs about 1–4 ms per step
 //! for hundreds to a thousand robots (the sample does not grow with the swarm), with
 //! single re-plans of 0.1–0.3 s when gathering is weighed.
@@ -89,7 +89,7 @@ impl Default for CriticalParams {
             tail: 16,
             max_weight: 1.0,
             turn_penalty: 5e-4,
-            stall_rate: 0.01,
+            stall_rate: 0.02,
             gather_directions: 8,
             escort_slack: 3.0,
         }
