@@ -242,6 +242,33 @@ struct Prefix {
     state: Occupied,
 }
 
+/// The prefixes that walk cell `from` step by step (`next_move` of where it is, until
+/// `None`), each kept at the lengths `lengths` when its state is new.
+fn walk_prefixes<const D: usize>(
+    world: &CellWorld<D>,
+    occ: &Occupied,
+    from: u32,
+    lengths: &[usize],
+    mut next_move: impl FnMut(u32) -> Option<usize>,
+    seen: &mut HashSet<Occupied>,
+    out: &mut Vec<Prefix>,
+) {
+    let longest = lengths.iter().copied().max().unwrap_or(0);
+    let (mut l, mut s, mut moves) = (from, occ.clone(), Vec::new());
+    for len in 1..=longest {
+        let Some(m) = next_move(l) else { break };
+        l = world.next(l, m);
+        s = world.step(&s, m);
+        moves.push(m as u8);
+        if lengths.contains(&len) && seen.insert(s.clone()) {
+            out.push(Prefix {
+                moves: moves.clone(),
+                state: s.clone(),
+            });
+        }
+    }
+}
+
 /// The candidate prefixes from `occ`, each state once (the shortest prefix to it).
 fn prefixes<const D: usize>(
     world: &CellWorld<D>,
@@ -276,21 +303,17 @@ fn prefixes<const D: usize>(
     // Escorts of the farthest cells, one at a time.
     let mut far: Vec<u32> = occ.cells.clone();
     far.sort_by_key(|&c| (std::cmp::Reverse(world.to_target(c)), c));
-    let escort_longest = params.escort_lengths.iter().copied().max().unwrap_or(0);
     for &lead in far.iter().take(params.leaders) {
-        let (mut l, mut s, mut moves) = (lead, occ.clone(), Vec::new());
-        for len in 1..=escort_longest {
-            let Some(m) = walk_home(world, l) else { break };
-            l = world.next(l, m);
-            s = world.step(&s, m);
-            moves.push(m as u8);
-            if params.escort_lengths.contains(&len) && seen.insert(s.clone()) {
-                out.push(Prefix {
-                    moves: moves.clone(),
-                    state: s.clone(),
-                });
-            }
-        }
+        let home = |l: u32| walk_home(world, l);
+        walk_prefixes(
+            world,
+            occ,
+            lead,
+            &params.escort_lengths,
+            home,
+            &mut seen,
+            &mut out,
+        );
     }
     // Merges: each of the farthest cells moved towards the occupied cell nearest to
     // it (along the shortest path to where that cell is now).
@@ -306,21 +329,16 @@ fn prefixes<const D: usize>(
             continue;
         };
         let to_b = world.steps_to(&[b]);
-        let (mut l, mut s, mut moves) = (a, occ.clone(), Vec::new());
-        for len in 1..=escort_longest {
-            let Some(m) = world.downhill(l, &to_b) else {
-                break;
-            };
-            l = world.next(l, m);
-            s = world.step(&s, m);
-            moves.push(m as u8);
-            if params.escort_lengths.contains(&len) && seen.insert(s.clone()) {
-                out.push(Prefix {
-                    moves: moves.clone(),
-                    state: s.clone(),
-                });
-            }
-        }
+        let towards = |l: u32| world.downhill(l, &to_b);
+        walk_prefixes(
+            world,
+            occ,
+            a,
+            &params.escort_lengths,
+            towards,
+            &mut seen,
+            &mut out,
+        );
     }
     for (m1, len1, s1) in seeds {
         for m2 in 0..world.moves() {
