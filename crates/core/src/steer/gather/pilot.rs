@@ -12,8 +12,9 @@
 //! worse than its rollouts.
 //!
 //! The rollouts are escort-the-farthest (move the occupied cell farthest from the
-//! target along its shortest path until it is in the target, then the next farthest)
-//! and, to make the first sequence complete on any connected map, DSP. Merged robots
+//! target along its shortest path until it is in the target, then the next farthest);
+//! escorts can cycle under `continue` arrival, so when the first one does not end
+//! within 32 times the lower bound the first sequence is DSP's, which always ends. Merged robots
 //! are one cell, identical states are scored once, and rollouts are cut at the
 //! length to beat. A search that finds nothing shorter is followed by a pause of up
 //! to `pause_limit` steps before the next (doubling while searches keep failing),
@@ -241,6 +242,33 @@ struct Prefix {
     state: Occupied,
 }
 
+/// The prefixes that walk cell `from` step by step (`next_move` of where it is, until
+/// `None`), each kept at the lengths `lengths` when its state is new.
+fn walk_prefixes<const D: usize>(
+    world: &CellWorld<D>,
+    occ: &Occupied,
+    from: u32,
+    lengths: &[usize],
+    mut next_move: impl FnMut(u32) -> Option<usize>,
+    seen: &mut HashSet<Occupied>,
+    out: &mut Vec<Prefix>,
+) {
+    let longest = lengths.iter().copied().max().unwrap_or(0);
+    let (mut l, mut s, mut moves) = (from, occ.clone(), Vec::new());
+    for len in 1..=longest {
+        let Some(m) = next_move(l) else { break };
+        l = world.next(l, m);
+        s = world.step(&s, m);
+        moves.push(m as u8);
+        if lengths.contains(&len) && seen.insert(s.clone()) {
+            out.push(Prefix {
+                moves: moves.clone(),
+                state: s.clone(),
+            });
+        }
+    }
+}
+
 /// The candidate prefixes from `occ`, each state once (the shortest prefix to it).
 fn prefixes<const D: usize>(
     world: &CellWorld<D>,
@@ -275,21 +303,17 @@ fn prefixes<const D: usize>(
     // Escorts of the farthest cells, one at a time.
     let mut far: Vec<u32> = occ.cells.clone();
     far.sort_by_key(|&c| (std::cmp::Reverse(world.to_target(c)), c));
-    let escort_longest = params.escort_lengths.iter().copied().max().unwrap_or(0);
     for &lead in far.iter().take(params.leaders) {
-        let (mut l, mut s, mut moves) = (lead, occ.clone(), Vec::new());
-        for len in 1..=escort_longest {
-            let Some(m) = walk_home(world, l) else { break };
-            l = world.next(l, m);
-            s = world.step(&s, m);
-            moves.push(m as u8);
-            if params.escort_lengths.contains(&len) && seen.insert(s.clone()) {
-                out.push(Prefix {
-                    moves: moves.clone(),
-                    state: s.clone(),
-                });
-            }
-        }
+        let home = |l: u32| walk_home(world, l);
+        walk_prefixes(
+            world,
+            occ,
+            lead,
+            &params.escort_lengths,
+            home,
+            &mut seen,
+            &mut out,
+        );
     }
     // Merges: each of the farthest cells moved towards the occupied cell nearest to
     // it (along the shortest path to where that cell is now).
@@ -305,21 +329,16 @@ fn prefixes<const D: usize>(
             continue;
         };
         let to_b = world.steps_to(&[b]);
-        let (mut l, mut s, mut moves) = (a, occ.clone(), Vec::new());
-        for len in 1..=escort_longest {
-            let Some(m) = world.downhill(l, &to_b) else {
-                break;
-            };
-            l = world.next(l, m);
-            s = world.step(&s, m);
-            moves.push(m as u8);
-            if params.escort_lengths.contains(&len) && seen.insert(s.clone()) {
-                out.push(Prefix {
-                    moves: moves.clone(),
-                    state: s.clone(),
-                });
-            }
-        }
+        let towards = |l: u32| world.downhill(l, &to_b);
+        walk_prefixes(
+            world,
+            occ,
+            a,
+            &params.escort_lengths,
+            towards,
+            &mut seen,
+            &mut out,
+        );
     }
     for (m1, len1, s1) in seeds {
         for m2 in 0..world.moves() {
@@ -348,28 +367,24 @@ fn prefixes<const D: usize>(
 }
 
 impl<const D: usize> Gather<D> {
-    /// A complete sequence from `occ`: the shorter of the escort and DSP rollouts.
+    /// A complete sequence from `occ`: the escort rollout, or DSP (which always ends)
+    /// when the escort does not end within 32 times the lower bound.
     fn initial(world: &CellWorld<D>, occ: &Occupied) -> VecDeque<u8> {
         // Under `continue` arrival escorts can cycle (bringing one cell home pushes
         // another out): give up on them well before DSP, which always ends.
         let cap = 32 * world.lower_bound(occ) as usize + 64;
-        let escort = escort_rollout(
-            world,
-            &occ.cells,
-            cap,
-            &mut Stamps::new(world.cells()),
-            None,
-        );
-        let cap = escort
-            .as_ref()
-            .map_or(64 * world.cells().max(64), |e| e.len());
-        let dsp = roll_out(&mut DspDecider::default(), world, occ, cap);
-        match (escort, dsp) {
-            (Some(e), Some(d)) if d.len() < e.len() => d.into(),
-            (Some(e), _) => e.into(),
-            (None, Some(d)) => d.into(),
-            (None, None) => VecDeque::new(),
+        let mut stamps = Stamps::new(world.cells());
+        if let Some(e) = escort_rollout(world, &occ.cells, cap, &mut stamps, None) {
+            return e.into();
         }
+        roll_out(
+            &mut DspDecider::default(),
+            world,
+            occ,
+            64 * world.cells().max(64),
+        )
+        .unwrap_or_default()
+        .into()
     }
 
     /// Replace the kept sequence by a shorter one through a candidate prefix, if any;
