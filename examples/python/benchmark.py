@@ -5,9 +5,10 @@
 1. `Controller.step` with 1000 robots in a closed loop on the 320×320 obstacles
    map: median and 95th percentile per call (default policy, no time budget).
 2. `swarmsteer/Gather-v0`, 256 robots on the 100×100 vessel tree, grid motion,
-   random actions, `obs="image"`: environment steps per second, against a
+   random actions, `obs="image"`, episodes of 500 steps: environment steps per second, against a
    vectorised NumPy implementation of the same grid physics, reward and
-   observation, measured in the same run.
+   observation, measured in the same run; and the vector form
+   (`GatherVectorEnv`, 16 environments stepped in one call) per environment-step.
 """
 
 import argparse
@@ -26,6 +27,9 @@ p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 p.add_argument("--quick", action="store_true", help="fewer repetitions")
 a = p.parse_args()
 reps = 50 if a.quick else 300
+# Episodes are cut at this many steps, in all three, so each measures the same mix
+# of early (many robots moving) and late steps.
+EPISODE = 500
 env_steps = 2000 if a.quick else 20000
 
 
@@ -51,7 +55,7 @@ def controller_bench():
 class NumpyGather:
     """The reference: grid motion, absorb arrival, reward and image in NumPy."""
 
-    def __init__(self, free, distance, target, radius, n, directions=8):
+    def __init__(self, free, distance, target, radius, n, directions=8, max_steps=500):
         self.free, self.dist = free, distance
         self.h, self.w = free.shape
         yy, xx = np.mgrid[0:self.h, 0:self.w]
@@ -59,7 +63,7 @@ class NumpyGather:
         ang = 2 * np.pi * np.arange(directions) / directions
         self.moves = np.rint(np.stack([np.cos(ang), np.sin(ang)], axis=1)).astype(np.int64)
         self.cells = np.argwhere(np.isfinite(distance))[:, ::-1]
-        self.n = n
+        self.n, self.max_steps = n, max_steps
         self.rng = np.random.default_rng(0)
 
     def reset(self):
@@ -68,6 +72,7 @@ class NumpyGather:
         rem = np.where(self.done, 0.0, self.dist[self.pos[:, 1], self.pos[:, 0]])
         self.s, self.m = rem.sum(), rem.max()
         self.s0, self.m0 = max(self.s, 1.0), max(self.m, 1.0)
+        self.steps = 0
         return self.image()
 
     def image(self):
@@ -88,7 +93,9 @@ class NumpyGather:
         s, m = rem.sum(), rem.max()
         r = (self.s - s) / self.s0 + (self.m - m) / self.m0 - 0.001
         self.s, self.m = s, m
-        return self.image(), r, bool(self.done.all()), False, {
+        self.steps += 1
+        done = bool(self.done.all())
+        return self.image(), r, done, not done and self.steps >= self.max_steps, {
             "in_target": float(self.in_target[self.pos[:, 1], self.pos[:, 0]].mean()),
             "max_remaining": m,
         }
@@ -109,7 +116,7 @@ def rate(reset, step, n_actions, steps):
 def env_bench():
     target = (36, 91)
     env = gym.make("swarmsteer/Gather-v0", map=DATA / "vessel-100.png", target=target,
-                   target_radius=10, n_robots=256, max_steps=10**9,
+                   target_radius=10, n_robots=256, max_steps=EPISODE,
                    obs="image").unwrapped
     env.reset(seed=0)
     ours = rate(lambda: env.reset(), env.step, 8, env_steps)
@@ -117,6 +124,20 @@ def env_bench():
     theirs = rate(ref.reset, ref.step, 8, env_steps)
     print(f"Gather-v0, 256 robots, 100×100, obs=image: {ours:,.0f} steps/s; "
           f"NumPy reference: {theirs:,.0f} steps/s ({ours / theirs:.1f}×)")
+    n = 16
+    venv = swarmsteer.envs.GatherVectorEnv(n, map=DATA / "vessel-100.png", target=target,
+                                           target_radius=10, n_robots=256,
+                                           max_steps=EPISODE, obs="image")
+    venv.reset(seed=0)
+    rng = np.random.default_rng(1)
+    batches = max(env_steps // n, 10)
+    actions = rng.integers(8, size=(batches, n))
+    t0 = time.perf_counter()
+    for a in actions:
+        venv.step(a)
+    vec = batches * n / (time.perf_counter() - t0)
+    print(f"GatherVectorEnv, {n} environments: {vec:,.0f} environment-steps/s "
+          f"({vec / theirs:.1f}× the NumPy reference, {vec / ours:.1f}× Gather-v0)")
 
 
 controller_bench()

@@ -217,6 +217,15 @@ pub enum IoError {
         reason: String,
     },
 
+    /// A coil configuration (TOML) is malformed or has an unknown or mistyped key.
+    #[error("coil configuration '{}': {reason}", path.display())]
+    CoilConfig {
+        /// The configuration file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+
     /// The core refused an input or a computation failed; `context` says which input.
     #[error("{context}: {source}")]
     Core {

@@ -15,6 +15,10 @@
 //! * [`read_plan`] / [`write_plan`] read and write plans (`plan.csv`), [`write_coils`]
 //!   the coil file; [`write_atomic`] writes any file whole or not at all.
 //!
+//! * [`report::run`] and [`report::trials`] simulate a prepared scenario once or as a
+//!   seeded Monte Carlo series and give the reports (`report.json`, `trials.json`)
+//!   every front end prints.
+//!
 //! All fallible functions return [`IoError`], whose messages name the file involved.
 //!
 //! ```
@@ -35,6 +39,7 @@ mod map;
 mod npy;
 pub mod plan;
 mod render;
+pub mod report;
 pub mod scenario;
 
 pub use atomic::write_atomic;
@@ -45,7 +50,7 @@ pub use image::RgbImage;
 pub use map::{LoadOptions, MapImage, load_map, map_size, parse_csv_map, save_map_png};
 pub use npy::{read_npy_f64, write_npy_f64};
 pub use plan::{
-    COILS_HEADER, CoilRow, PLAN_HEADER, parse_plan, read_plan, write_coils, write_plan,
+    COILS_HEADER, CoilRow, PLAN_HEADER, check_plan, parse_plan, read_plan, write_coils, write_plan,
 };
 pub use render::{
     ACTIVE_COLOUR, ARRIVED_COLOUR, AnimationOptions, BACKGROUND_COLOURS, COLORBAR_WIDTH, FieldView,

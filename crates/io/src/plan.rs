@@ -151,8 +151,10 @@ pub fn parse_plan(text: &str, path: &Path) -> Result<Vec<[f64; 2]>, IoError> {
                 })
         };
         let (angle, ux, uy) = (num(1, "angle_rad")?, num(2, "ux")?, num(3, "uy")?);
-        let norm = ux.hypot(uy);
-        if norm == 0.0 {
+        if let Some(reason) = direction_problem(ux, uy) {
+            return Err(fail(Some(n), reason));
+        }
+        if ux == 0.0 && uy == 0.0 {
             if angle != 0.0 {
                 return Err(fail(
                     Some(n),
@@ -160,14 +162,6 @@ pub fn parse_plan(text: &str, path: &Path) -> Result<Vec<[f64; 2]>, IoError> {
                 ));
             }
         } else {
-            if (norm - 1.0).abs() > TOLERANCE {
-                return Err(fail(
-                    Some(n),
-                    format!(
-                        "direction ({ux}, {uy}) has length {norm}, not 1 (a unit vector, or 0,0 for no field)"
-                    ),
-                ));
-            }
             let diff = (angle - uy.atan2(ux)).rem_euclid(std::f64::consts::TAU);
             if diff.min(std::f64::consts::TAU - diff) > TOLERANCE {
                 return Err(fail(
@@ -185,6 +179,51 @@ pub fn parse_plan(text: &str, path: &Path) -> Result<Vec<[f64; 2]>, IoError> {
         return Err(fail(None, "no steps".to_string()));
     }
     Ok(plan)
+}
+
+/// What is wrong with the plan direction `(ux, uy)`, if anything: it must be finite
+/// and a unit vector (within 10⁻⁶) or exactly zero (no field).
+fn direction_problem(ux: f64, uy: f64) -> Option<String> {
+    if !(ux.is_finite() && uy.is_finite()) {
+        return Some(format!("direction ({ux}, {uy}) is not finite"));
+    }
+    let norm = ux.hypot(uy);
+    (norm != 0.0 && (norm - 1.0).abs() > TOLERANCE).then(|| {
+        format!(
+            "direction ({ux}, {uy}) has length {norm}, not 1 (a unit vector, or 0,0 for no field)"
+        )
+    })
+}
+
+/// Check a plan given as directions (not read from a file): at least one step, and
+/// every direction finite and a unit vector (within 10⁻⁶) or exactly zero; `source`
+/// names the plan in errors, which name the step.
+///
+/// # Errors
+/// [`IoError::Plan`] for the first bad step.
+///
+/// ```
+/// use std::path::Path;
+/// swarmsteer_io::check_plan(&[[1.0, 0.0], [0.0, 0.0]], Path::new("<array>"))?;
+/// let e = swarmsteer_io::check_plan(&[[1.0, 0.0], [0.5, 0.5]], Path::new("<array>")).unwrap_err();
+/// assert!(e.to_string().starts_with("plan '<array>': step 1: direction (0.5, 0.5) has length"), "{e}");
+/// # Ok::<(), swarmsteer_io::IoError>(())
+/// ```
+pub fn check_plan(plan: &[[f64; 2]], source: &Path) -> Result<(), IoError> {
+    let fail = |reason: String| IoError::Plan {
+        path: source.to_path_buf(),
+        line: None,
+        reason,
+    };
+    if plan.is_empty() {
+        return Err(fail("no steps".to_string()));
+    }
+    for (k, &[ux, uy]) in plan.iter().enumerate() {
+        if let Some(reason) = direction_problem(ux, uy) {
+            return Err(fail(format!("step {k}: {reason}")));
+        }
+    }
+    Ok(())
 }
 
 /// Write coil rows as the coil file (see the [module docs](self)); the file is written

@@ -7,8 +7,10 @@
 
 mod control;
 mod convert;
+mod envs;
 mod errors;
 mod field;
+mod run;
 mod sim;
 
 use pyo3::prelude::*;
@@ -20,6 +22,9 @@ fn _swarmsteer(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<field::PyField>()?;
     m.add_class::<control::PyController>()?;
     m.add_class::<sim::PySimulation>()?;
+    m.add_class::<envs::PyGatherBatch>()?;
+    m.add_function(wrap_pyfunction!(run::run, m)?)?;
+    m.add_function(wrap_pyfunction!(run::coils, m)?)?;
     m.add(
         "POLICIES",
         swarmsteer_core::steer::PolicySpec::NAMES.to_vec(),

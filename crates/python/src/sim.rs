@@ -112,20 +112,7 @@ impl PySimulation {
         let swarm = py
             .detach(|| {
                 let mut swarm = Swarm::new(&f, pts)?;
-                // As a run starts: robots on their cells (grid motion), robots already
-                // in the target arrived (absorb), speed factors drawn.
-                let roll = params.rollout(&f);
-                for p in &mut swarm.positions {
-                    *p = roll.settle(*p);
-                }
-                if params.arrival == Arrival::Absorb {
-                    for (p, s) in swarm.positions.iter().zip(swarm.states.iter_mut()) {
-                        if *s == RobotState::Active && f.has_arrived(*p) {
-                            *s = RobotState::Arrived;
-                        }
-                    }
-                }
-                swarm.assign_speeds(&params.robots, params.seed);
+                swarm.start(&f, &params);
                 Ok(swarm)
             })
             .map_err(errors::core)?;

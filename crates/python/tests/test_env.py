@@ -120,3 +120,72 @@ def test_bad_arguments():
         make(directions=6)  # grid motion: 4 or 8
     with pytest.raises(ValueError, match="obstacle"):
         make(target=(0, 0))
+
+
+def test_the_vector_env_steps_every_episode_as_gather_v0_would():
+    n, steps = 3, 40
+    venv = gym.make_vec("swarmsteer/Gather-v0", num_envs=n,
+                        vectorization_mode="vector_entry_point", map=VESSEL,
+                        target=VESSEL_TARGET, target_radius=10, n_robots=64, max_steps=300)
+    assert isinstance(venv.unwrapped, swarmsteer.envs.GatherVectorEnv)
+    assert venv.observation_space.shape == (n, 100, 100, 2)
+    obs, info = venv.reset(seed=7)
+    actions = np.random.default_rng(0).integers(8, size=(steps, n))
+    got = [obs]
+    rewards = []
+    for a in actions:
+        obs, r, term, trunc, info = venv.step(a)
+        got.append(obs)
+        rewards.append(r)
+    got, rewards = np.stack(got), np.stack(rewards)
+    for i in range(n):
+        env = make()
+        o, _ = env.reset(seed=7 + i)
+        assert np.array_equal(o, got[0, i])
+        for t, a in enumerate(actions[:, i]):
+            o, r, *_ = env.step(int(a))
+            assert np.array_equal(o, got[t + 1, i]), (i, t)
+            assert r == rewards[t, i]
+
+
+def test_the_vector_env_resets_an_ended_episode_on_the_next_step():
+    venv = swarmsteer.envs.GatherVectorEnv(2, map=VESSEL, target=VESSEL_TARGET,
+                                           target_radius=10, n_robots=16, max_steps=5,
+                                           obs="positions")
+    venv.reset(seed=0)
+    for _ in range(4):
+        _, _, term, trunc, info = venv.step(np.zeros(2, dtype=int))
+        assert not trunc.any()
+    _, _, term, trunc, info = venv.step(np.zeros(2, dtype=int))
+    assert (trunc | term).all() and (info["steps"] == 5).all()
+    obs, r, term, trunc, info = venv.step(np.zeros(2, dtype=int))
+    assert (r == 0).all() and not term.any() and not trunc.any()
+    assert (info["steps"] == 0).all(), "a fresh episode"
+    assert obs.shape == (2, 16, 2) and obs.dtype == np.float32
+
+
+def test_environments_pickle_as_new_ones():
+    import pickle
+
+    env = make(obs="positions").unwrapped
+    clone = pickle.loads(pickle.dumps(env))
+    a, _ = env.reset(seed=4)
+    b, _ = clone.reset(seed=4)
+    assert np.array_equal(a, b)
+    assert np.array_equal(env.step(3)[0], clone.step(3)[0])
+    venv = swarmsteer.envs.GatherVectorEnv(2, map=VESSEL, target="random", n_robots=8)
+    again = pickle.loads(pickle.dumps(venv))
+    assert np.array_equal(venv.reset(seed=1)[0], again.reset(seed=1)[0])
+
+
+def test_vector_env_bad_arguments():
+    with pytest.raises(ValueError, match="num_envs"):
+        swarmsteer.envs.GatherVectorEnv(0, map=VESSEL, target=VESSEL_TARGET)
+    venv = swarmsteer.envs.GatherVectorEnv(2, map=VESSEL, target=VESSEL_TARGET, n_robots=4)
+    with pytest.raises(RuntimeError, match="reset"):
+        venv.step(np.zeros(2, dtype=int))
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match="0..7"):
+        venv.step(np.array([0, 9]))
+    with pytest.raises(ValueError, match="one entry per episode"):
+        venv.step(np.zeros(3, dtype=int))

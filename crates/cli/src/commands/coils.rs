@@ -9,8 +9,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, anyhow, bail};
-use serde::Serialize;
+use anyhow::{Result, anyhow, bail};
 use swarmsteer_core::actuation::{Actuator, ActuatorParams, CoilPlan, TimeContext};
 use swarmsteer_io::CoilRow;
 
@@ -21,72 +20,16 @@ use crate::output::OutputDir;
 /// The header of the coil file.
 pub use swarmsteer_io::COILS_HEADER;
 
-/// What `coils` reports.
-#[derive(Debug, Clone, Serialize)]
-pub struct CoilsReport {
-    /// Plan steps.
-    pub steps: usize,
-    /// Rows written.
-    pub samples: usize,
-    /// Seconds per step.
-    pub step_s: f64,
-    /// Total duration of the plan, s.
-    pub duration_s: f64,
-    /// Largest angle between a quantised transport field and the exact one, degrees.
-    pub angle_error_max_deg: f64,
-    /// Mean of that angle, degrees.
-    pub angle_error_mean_deg: f64,
-    /// Largest field magnitude per coil axis, mT.
-    pub peak_field_mt: [f64; 3],
-    /// Largest current magnitude per coil axis, A.
-    pub peak_current_a: [f64; 3],
-}
+pub use swarmsteer_io::report::CoilsReport;
 
-impl CoilsReport {
-    /// Summarise `coils` for a plan of `steps` steps.
-    pub fn new(steps: usize, coils: &CoilPlan) -> Self {
-        let mut peak_field_mt = [0.0f64; 3];
-        let mut peak_current_a = [0.0f64; 3];
-        for s in &coils.samples {
-            for k in 0..3 {
-                peak_field_mt[k] = peak_field_mt[k].max(s.b_mt[k].abs());
-                peak_current_a[k] = peak_current_a[k].max(s.i_a[k].abs());
-            }
-        }
-        Self {
-            steps,
-            samples: coils.samples.len(),
-            step_s: coils.step_s,
-            duration_s: coils.duration_s,
-            angle_error_max_deg: coils.angle_error_max_deg,
-            angle_error_mean_deg: coils.angle_error_mean_deg,
-            peak_field_mt,
-            peak_current_a,
-        }
-    }
-}
-
-/// Parse a coil configuration (TOML, the keys of [`ActuatorParams`]); `path` names
-/// the file in errors. A byte-order mark is accepted.
-///
-/// # Errors
-/// A TOML syntax error or an unknown or mistyped key, naming the file.
+/// Parse a coil configuration (see [`swarmsteer_io::report::parse_coil_config`]).
 pub fn parse_config(text: &str, path: &Path) -> Result<ActuatorParams> {
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    toml::from_str(text).map_err(|e| anyhow!("coil configuration '{}': {e}", path.display()))
+    Ok(swarmsteer_io::report::parse_coil_config(text, path)?)
 }
 
-/// Read a coil configuration (TOML, the keys of [`ActuatorParams`]).
+/// Read a coil configuration (see [`swarmsteer_io::report::load_coil_config`]).
 pub fn load_config(path: &Path) -> Result<ActuatorParams> {
-    if path.is_dir() {
-        bail!(
-            "coil configuration '{}' is a folder, not a file",
-            path.display()
-        );
-    }
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read the coil configuration '{}'", path.display()))?;
-    parse_config(&text, path)
+    Ok(swarmsteer_io::report::load_coil_config(path)?)
 }
 
 /// The rows of the coil file for `coils`.
@@ -161,19 +104,13 @@ pub fn run(args: &CoilsArgs) -> Result<()> {
     let actuator =
         Actuator::new(&params, TimeContext::default()).map_err(|e| anyhow!("{where_}: {e}"))?;
     let plan = read_plan(&args.plan)?;
-    crate::output::check_memory(
-        || {
-            format!(
-                "{where_}: {} plan steps at {} samples per step",
-                plan.len(),
-                actuator.samples_per_step()
-            )
-        },
-        actuator.estimated_bytes(plan.len()),
-    )?;
-    let coils = actuator
-        .plan(&plan)
-        .map_err(|e| anyhow!("plan '{}': {e}", args.plan.display()))?;
+    let coils = swarmsteer_io::report::coil_plan(
+        &actuator,
+        &plan,
+        &format!("plan '{}' on {where_}", args.plan.display()),
+        crate::output::memory_limit(),
+    )
+    .map_err(crate::output::lib_error)?;
     out.create()?;
     write_coils(&args.out, &coils)?;
     let report = CoilsReport::new(plan.len(), &coils);

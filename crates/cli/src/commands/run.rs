@@ -3,84 +3,23 @@
 
 use std::path::Path;
 
-use anyhow::{Result, anyhow, bail};
+use anyhow::{Result, bail};
 use serde::Serialize;
 use swarmsteer_core::actuation::CoilPlan;
-use swarmsteer_core::sim::{
-    Arrival, Driver, RobotModel, RobotState, RunOutcome, SimParams, StepRecord, Swarm, simulate,
-};
+use swarmsteer_core::sim::{RobotState, RunOutcome, SimParams, StepRecord, Swarm, TrialDriver};
 use swarmsteer_core::steer::PolicySpec;
 use swarmsteer_io::{
     AnimationOptions, RenderOptions, RobotMark, Series, SwarmFrame, render_reach_plot, save_png,
     write_swarm_gif,
 };
 
+use swarmsteer_io::report;
 use swarmsteer_io::scenario::{self, Prepared, Scenario};
 
 use crate::cli::{ReplayArgs, RunArgs, SimOverrides, TrialArgs};
 use crate::output::{OutputDir, UsageError, lib_error, memory_limit};
 
-/// The report of one run (`report.json`).
-#[derive(Debug, Clone, Serialize)]
-pub struct RunReport {
-    /// Scenario name.
-    pub scenario: String,
-    /// Policy name, or "replay".
-    pub policy: String,
-    /// Robots connected to the target.
-    pub agents: usize,
-    /// Robots not connected to the target (left out).
-    pub unreachable: usize,
-    /// Robots at the target at the end.
-    pub reached: usize,
-    /// Robots stuck for good at the end.
-    pub stuck: usize,
-    /// `reached / agents`.
-    pub reached_fraction: f64,
-    /// Steps taken.
-    pub steps: usize,
-    /// Steps until half of the agents had arrived (null: never).
-    pub steps_to_50: Option<usize>,
-    /// Steps until 90 % had arrived.
-    pub steps_to_90: Option<usize>,
-    /// Steps until all had arrived.
-    pub steps_to_100: Option<usize>,
-    /// The first step at which every robot was inside the target at once (null:
-    /// never); under `absorb` the same as `steps_to_100`.
-    pub steps_to_all_in_target: Option<usize>,
-    /// Robots inside the target at the end.
-    pub in_target_final: usize,
-    /// Steps any policy needs at least (the farthest robot's way, see the README).
-    pub lower_bound: usize,
-    /// `steps_to_all_in_target / lower_bound` (null: never all in).
-    pub ratio_to_lower_bound: Option<f64>,
-    /// Simulated time, `steps · dt` seconds.
-    pub duration_s: f64,
-    /// Wall-clock seconds of the simulation.
-    pub wall_time_s: f64,
-    /// Wall-clock milliseconds per step (every re-plan included).
-    pub per_step_ms: f64,
-    /// Wall-clock milliseconds of the slowest step.
-    pub worst_step_ms: f64,
-    /// Motion model.
-    pub motion: swarmsteer_core::motion::Motion,
-    /// Noise σ, pixels per step.
-    pub noise: f64,
-    /// Seed.
-    pub seed: u64,
-    /// Arrival mode.
-    pub arrival: Arrival,
-    /// Actuator directions, if limited.
-    pub directions: Option<usize>,
-    /// The robot model.
-    pub robots: RobotModel,
-    /// The coil commands, when the scenario has an `[actuator]` section.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub coils: Option<super::coils::CoilsReport>,
-    /// Why the plan could not be turned into coil commands, when it could not.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub coils_error: Option<String>,
-}
+pub use swarmsteer_io::report::RunReport;
 
 /// Apply a `--preset` (robot model and its Brownian σ, which replaces the scenario's
 /// `noise`; the scenario's `[robots]` keys still apply) and then the command-line
@@ -143,6 +82,8 @@ pub fn apply_overrides(sim: &mut SimParams, o: &SimOverrides) -> Result<()> {
 pub struct Simulated {
     /// Steps and counts.
     pub outcome: RunOutcome<2>,
+    /// The swarm at the end.
+    pub swarm: Swarm<2>,
     /// Animation frames.
     pub frames: Vec<SwarmFrame>,
     /// Report.
@@ -152,24 +93,11 @@ pub struct Simulated {
 }
 
 /// Turn the run's plan into coil commands when the scenario has an `[actuator]`
-/// section. A plan the rig cannot play (a command beyond the limits, a field that
-/// misses the plan's direction) is returned as the error, naming the step and the
-/// axis; the run itself is kept.
+/// section (see [`report::attach_coils`]); the run itself is kept.
 pub fn attach_coils(prep: &Prepared, run: &mut Simulated) -> Result<()> {
-    let Some(actuator) = prep.make_actuator()? else {
-        return Ok(());
-    };
     let plan: Vec<[f64; 2]> = run.outcome.steps.iter().map(|s| s.direction).collect();
-    crate::output::check_memory(
-        || format!("the coil plan of {} steps", plan.len()),
-        actuator.estimated_bytes(plan.len()),
-    )?;
-    let coils = actuator
-        .plan(&plan)
-        .map_err(|e| anyhow!("{} plan of '{}': {e}", run.report.policy, prep.name))?;
-    run.report.duration_s = coils.duration_s;
-    run.report.coils = Some(super::coils::CoilsReport::new(plan.len(), &coils));
-    run.coils = Some(coils);
+    run.coils =
+        report::attach_coils(prep, &plan, &mut run.report, memory_limit()).map_err(lib_error)?;
     Ok(())
 }
 
@@ -200,19 +128,23 @@ pub fn simulate_run(
     plan: Option<&[[f64; 2]]>,
     max_frames: usize,
 ) -> Result<Simulated> {
-    let mut swarm = Swarm::new(&prep.field, prep.start.clone())?;
+    let driver = match (policy, plan) {
+        (Some(spec), _) => TrialDriver::Policy(spec),
+        (None, Some(plan)) => TrialDriver::Plan(plan),
+        (None, None) => bail!("nothing drives the run"),
+    };
     let stride = (sim.max_steps / max_frames.max(1)).max(1);
-    let mut frames = vec![frame(0, &swarm, None)];
-    let label = policy.map_or("replay", |p| p.name());
+    let first = Swarm::new(&prep.field, prep.start.clone())?;
+    let mut frames = vec![frame(0, &first, None)];
     let bar = indicatif::ProgressBar::new(sim.max_steps as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{prefix:>11} [{bar:30}] {pos}/{len} steps {msg}")
             .expect("valid template")
             .progress_chars("=> "),
     );
-    bar.set_prefix(label.to_string());
-    let agents = swarm.agents().max(1);
-    let mut observe = |step: usize, s: &Swarm<2>, u: [f64; 2]| {
+    bar.set_prefix(policy.map_or("replay", |p| p.name()).to_string());
+    let agents = first.agents().max(1);
+    let observe = |step: usize, s: &Swarm<2>, u: [f64; 2]| {
         if (step + 1) % stride == 0 {
             frames.push(frame(step + 1, s, Some(u)));
         }
@@ -229,79 +161,21 @@ pub fn simulate_run(
             ));
         }
     };
-    let outcome = match (policy, plan) {
-        (Some(spec), _) => {
-            let mut p = spec.build::<2>()?;
-            simulate(
-                &prep.field,
-                &mut swarm,
-                Driver::Policy(p.as_mut()),
-                sim,
-                &mut observe,
-            )?
-        }
-        (None, Some(plan)) => simulate(
-            &prep.field,
-            &mut swarm,
-            Driver::Plan(plan),
-            sim,
-            &mut observe,
-        )?,
-        (None, None) => bail!("nothing drives the run"),
-    };
+    let run = report::run(prep, sim, driver, observe)?;
     bar.finish_and_clear();
-    let last = outcome.steps.len();
+    let last = run.outcome.steps.len();
     if frames.last().is_some_and(|f| f.step != last) {
         frames.push(frame(
             last,
-            &swarm,
-            outcome.steps.last().map(|s| s.direction),
+            &run.swarm,
+            run.outcome.steps.last().map(|s| s.direction),
         ));
     }
-    let steps = outcome.steps.len();
-    let report = RunReport {
-        scenario: prep.name.clone(),
-        policy: label.to_string(),
-        agents: outcome.agents,
-        unreachable: swarm.unreachable(),
-        reached: outcome.reached,
-        stuck: outcome.stuck,
-        reached_fraction: if outcome.agents > 0 {
-            outcome.reached as f64 / outcome.agents as f64
-        } else {
-            0.0
-        },
-        steps,
-        steps_to_50: outcome.steps_to(0.5),
-        steps_to_90: outcome.steps_to(0.9),
-        steps_to_100: outcome.steps_to(1.0),
-        steps_to_all_in_target: outcome.steps_to(1.0),
-        in_target_final: outcome.in_target_final,
-        lower_bound: outcome.lower_bound,
-        ratio_to_lower_bound: outcome
-            .steps_to(1.0)
-            .map(|s| s as f64 / outcome.lower_bound.max(1) as f64),
-        duration_s: steps as f64 * prep.dt,
-        wall_time_s: outcome.wall_time_s,
-        per_step_ms: if steps > 0 {
-            1000.0 * outcome.wall_time_s / steps as f64
-        } else {
-            0.0
-        },
-        worst_step_ms: 1000.0 * outcome.worst_step_s,
-        motion: sim.motion,
-        noise: sim.noise,
-        seed: sim.seed,
-        arrival: sim.arrival,
-        directions: sim.directions,
-        robots: sim.robots,
-        coils: None,
-        coils_error: None,
-    };
     Ok(Simulated {
-        outcome,
+        outcome: run.outcome,
+        swarm: run.swarm,
         frames,
-        report,
+        report: run.report,
         coils: None,
     })
 }

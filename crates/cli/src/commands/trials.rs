@@ -1,13 +1,9 @@
 //! `run --trials N` and `replay --trials N`: Monte Carlo over seeds.
 
 use std::path::Path;
-use std::time::Instant;
 
 use anyhow::Result;
-use serde::Serialize;
-use swarmsteer_core::sim::{
-    RobotModel, RunOutcome, Summary, TrialDriver, reach_band, run_trials, trial_seed,
-};
+use swarmsteer_core::sim::{TrialDriver, reach_band};
 use swarmsteer_core::steer::PolicySpec;
 use swarmsteer_io::{Series, render_reach_plot, save_png};
 
@@ -15,59 +11,7 @@ use crate::cli::RunOutput;
 use crate::output::OutputDir;
 use swarmsteer_io::Prepared;
 
-/// One trial in `trials.json`.
-#[derive(Debug, Clone, Serialize)]
-pub struct TrialRow {
-    /// The trial's seed.
-    pub seed: u64,
-    /// Reached fraction at the end.
-    pub reached_fraction: f64,
-    /// Steps until 90 % had arrived (null: never).
-    pub steps_to_90: Option<usize>,
-    /// Robots stuck at the end.
-    pub stuck: usize,
-}
-
-/// The summary of a series of trials (`trials.json`).
-#[derive(Debug, Clone, Serialize)]
-pub struct TrialsReport {
-    /// Scenario name.
-    pub scenario: String,
-    /// Policy name, or "replay".
-    pub policy: String,
-    /// Number of trials.
-    pub trials: usize,
-    /// The series' seed (trial seeds derive from it).
-    pub seed: u64,
-    /// Robots connected to the target.
-    pub agents: usize,
-    /// Noise σ, pixels per step.
-    pub noise: f64,
-    /// The robot model.
-    pub robots: RobotModel,
-    /// Reached fraction at the end: mean, std, 5th and 95th percentile.
-    pub reached_fraction: Summary,
-    /// Steps to 90 %, over the trials that got there (null: none did).
-    pub steps_to_90: Option<Summary>,
-    /// Trials in which 90 % arrived.
-    pub trials_reaching_90: usize,
-    /// Fraction of the agents stuck at the end.
-    pub stuck_fraction: Summary,
-    /// Wall-clock seconds for the whole series.
-    pub wall_time_s: f64,
-    /// Simulated robot-steps per wall-clock second.
-    pub robot_steps_per_s: f64,
-    /// Every trial.
-    pub per_trial: Vec<TrialRow>,
-}
-
-/// A finished series.
-pub struct TrialSeries {
-    /// Its summary.
-    pub report: TrialsReport,
-    /// Its runs.
-    pub outcomes: Vec<RunOutcome<2>>,
-}
+pub use swarmsteer_io::report::{TrialRow, TrialSeries, TrialsReport};
 
 /// Run `n` trials of `prep` under `driver`, with a progress bar on terminals.
 pub fn series(
@@ -77,64 +21,10 @@ pub fn series(
     n: usize,
     bar: &indicatif::ProgressBar,
 ) -> Result<TrialSeries> {
-    let t0 = Instant::now();
     bar.set_prefix(label.to_string());
-    let outcomes = run_trials(&prep.field, &prep.start, driver, &prep.sim, n, &|| {
+    Ok(swarmsteer_io::report::trials(prep, driver, n, &|| {
         bar.inc(1)
-    })?;
-    let wall = t0.elapsed().as_secs_f64();
-    let agents = outcomes.first().map_or(0, |o| o.agents);
-    let frac = |o: &RunOutcome<2>| {
-        if o.agents > 0 {
-            o.reached as f64 / o.agents as f64
-        } else {
-            0.0
-        }
-    };
-    let per_trial: Vec<TrialRow> = outcomes
-        .iter()
-        .enumerate()
-        .map(|(t, o)| TrialRow {
-            seed: trial_seed(prep.sim.seed, t),
-            reached_fraction: frac(o),
-            steps_to_90: o.steps_to(0.9),
-            stuck: o.stuck,
-        })
-        .collect();
-    let reached: Vec<f64> = per_trial.iter().map(|r| r.reached_fraction).collect();
-    let to90: Vec<f64> = per_trial
-        .iter()
-        .filter_map(|r| r.steps_to_90.map(|s| s as f64))
-        .collect();
-    let stuck: Vec<f64> = per_trial
-        .iter()
-        .map(|r| r.stuck as f64 / agents.max(1) as f64)
-        .collect();
-    let robot_steps: f64 = outcomes
-        .iter()
-        .map(|o| {
-            // Active robots per step: agents minus those arrived or stuck before it.
-            o.steps.len() as f64 * o.agents as f64
-                - o.steps.iter().map(|s| s.reached as f64).sum::<f64>()
-        })
-        .sum();
-    let report = TrialsReport {
-        scenario: prep.name.clone(),
-        policy: label.to_string(),
-        trials: n,
-        seed: prep.sim.seed,
-        agents,
-        noise: prep.sim.noise,
-        robots: prep.sim.robots,
-        reached_fraction: Summary::of(&reached).expect("at least one trial"),
-        steps_to_90: Summary::of(&to90),
-        trials_reaching_90: to90.len(),
-        stuck_fraction: Summary::of(&stuck).expect("at least one trial"),
-        wall_time_s: wall,
-        robot_steps_per_s: robot_steps / wall.max(1e-9),
-        per_trial,
-    };
-    Ok(TrialSeries { report, outcomes })
+    })?)
 }
 
 /// A progress bar over `total` trials (hidden when stderr is not a terminal).

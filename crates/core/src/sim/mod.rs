@@ -11,6 +11,7 @@
 //!
 //! [`run_trials`] repeats a run with many seeds in parallel (Monte Carlo).
 
+mod episode;
 mod spawn;
 mod trials;
 
@@ -23,6 +24,7 @@ pub use crate::motion::{
     Arrival, Motion, PRESETS, Preset, Response, RobotModel, slide, slide_path, slide_with_contact,
     trial_seed,
 };
+pub use episode::{Episode, Progress};
 pub use spawn::{Spawn, spawn_in_regions};
 pub use trials::{Summary, TrialDriver, reach_band, run_trials};
 
@@ -290,6 +292,25 @@ impl<const D: usize> Swarm<D> {
         }
     }
 
+    /// Make the swarm ready for a run under `params`, as every run starts: under grid
+    /// motion every robot moves to the centre of its cell, under `absorb` robots
+    /// already on the target have arrived, and speed factors are drawn from the robot
+    /// model with the run's seed.
+    pub fn start(&mut self, field: &Field<D>, params: &SimParams) {
+        let roll = params.rollout(field);
+        for p in &mut self.positions {
+            *p = roll.settle(*p);
+        }
+        if params.arrival == Arrival::Absorb {
+            for (p, s) in self.positions.iter().zip(self.states.iter_mut()) {
+                if *s == RobotState::Active && field.has_arrived(*p) {
+                    *s = RobotState::Arrived;
+                }
+            }
+        }
+        self.assign_speeds(&params.robots, params.seed);
+    }
+
     /// Robots connected to the target.
     pub fn agents(&self) -> usize {
         self.states
@@ -414,6 +435,9 @@ fn nested() -> bool {
     rayon::current_thread_index().is_some()
 }
 
+/// Robots per parallel task of a step.
+const PARALLEL_ROBOTS: usize = 512;
+
 /// Move every active robot one step under the field direction `u` (its response,
 /// times speed and its speed factor, plus noise), then update arrivals and stiction;
 /// returns the reached count.
@@ -458,7 +482,9 @@ pub fn advance<const D: usize>(
             }
         }
     };
-    if nested() {
+    // A small swarm, or one of many parallel tasks, is moved in sequence: handing
+    // it to the thread pool costs more than it gains. Results are the same.
+    if nested() || swarm.positions.len() <= PARALLEL_ROBOTS {
         swarm
             .positions
             .iter_mut()
@@ -473,7 +499,7 @@ pub fn advance<const D: usize>(
             .zip(swarm.states.par_iter_mut())
             .zip(swarm.speed.par_iter())
             .enumerate()
-            .with_min_len(512)
+            .with_min_len(PARALLEL_ROBOTS)
             .for_each(move_one);
     }
     count_reached(field, swarm, arrival)
@@ -513,21 +539,8 @@ pub fn simulate<const D: usize>(
     params.validate()?;
     let t0 = Instant::now();
     let allowed: Vec<[f64; D]> = params.allowed();
-    // Under grid motion every robot starts on the centre of its cell.
-    let roll = params.rollout(field);
-    for p in &mut swarm.positions {
-        *p = roll.settle(*p);
-    }
-    // Robots starting on the target have arrived.
-    if params.arrival == Arrival::Absorb {
-        for (p, s) in swarm.positions.iter().zip(swarm.states.iter_mut()) {
-            if *s == RobotState::Active && field.has_arrived(*p) {
-                *s = RobotState::Arrived;
-            }
-        }
-    }
+    swarm.start(field, params);
     let agents_total = swarm.agents();
-    swarm.assign_speeds(&params.robots, params.seed);
     let bound = lower_bound(field, swarm, params);
     let mut worst_step_s = 0.0f64;
     let mut steps = Vec::new();

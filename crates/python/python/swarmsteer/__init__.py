@@ -9,6 +9,9 @@ The Python face of the swarmsteer Rust crates (no second implementation):
 * :class:`Controller` — the closed loop of ``swarmsteer control``: observed
   positions in, one common direction out;
 * :class:`Simulation` — a swarm moved step by step as ``swarmsteer run`` moves it;
+* :func:`run` — ``swarmsteer run`` as a function: a scenario (path or dict) in,
+  ``report.json`` (or the ``trials.json`` summary) out, as a dict;
+* :func:`coils` — ``swarmsteer coils``: a plan in, the coil commands out;
 * :mod:`swarmsteer.envs` — the Gymnasium environment ``swarmsteer/Gather-v0``.
 
 Coordinates everywhere: x = column, y = row, pixel centres at integer
@@ -21,9 +24,12 @@ from ._swarmsteer import (
     PRESETS,
     Controller,
     Field,
+    GatherBatch,
     Simulation,
     __version__,
+    coils,
     load_map,
+    run,
 )
 
 __all__ = [
@@ -31,7 +37,10 @@ __all__ = [
     "PRESETS",
     "Controller",
     "Field",
+    "GatherBatch",
     "Simulation",
     "__version__",
+    "coils",
     "load_map",
+    "run",
 ]

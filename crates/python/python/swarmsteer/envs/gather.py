@@ -113,36 +113,29 @@ class GatherEnv(gym.Env):
         self.arrival = arrival
         self.time_penalty = float(time_penalty)
         self.render_mode = render_mode
+        self._args = dict(
+            map=free, target=target, target_radius=target_radius, n_robots=n_robots,
+            motion=motion, directions=directions, max_steps=max_steps, obs=obs, noise=noise,
+            render_mode=render_mode, arrival=arrival, spawn=spawn, time_penalty=time_penalty,
+        )
+        # Every step, measure and observation is native: one call per step.
+        self._core = ss.GatherBatch(
+            1, self.n_robots, motion=motion, arrival=arrival, directions=self.directions,
+            noise=self.noise, time_penalty=self.time_penalty, max_steps=self.max_steps,
+            obs=obs,
+        )
         h, w = free.shape
         if self.directions is None:
             self.action_space = spaces.Box(-math.pi, math.pi, shape=(1,), dtype=np.float32)
         else:
             self.action_space = spaces.Discrete(self.directions)
-        if obs == "image":
-            self.observation_space = spaces.Box(0, 255, shape=(h, w, 2), dtype=np.uint8)
-        else:
-            low = np.full((self.n_robots, 2), -0.5, dtype=np.float32)
-            high = np.tile(np.array([w - 0.5, h - 0.5], dtype=np.float32), (self.n_robots, 1))
-            self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self._sim: ss.Simulation | None = None
-        self._check_settings()
+        self.observation_space = observation_space(obs, h, w, self.n_robots)
+        self._started = False
+        self._info_cache: dict = {}
 
-    def _check_settings(self) -> None:
-        """Fail at construction, not at the first reset, on bad motion settings."""
-        ys, xs = np.nonzero(np.isfinite(self._field.distance))
-        probe = np.array([[xs[0], ys[0]]], dtype=np.float64)
-        self._make_sim(probe, 0)
-
-    def _make_sim(self, positions: np.ndarray, seed: int) -> ss.Simulation:
-        return ss.Simulation(
-            self._field,
-            positions,
-            noise=self.noise,
-            seed=seed,
-            motion=self.motion,
-            arrival=self.arrival,
-            directions=self.directions,
-        )
+    def __reduce__(self):
+        # Pickled as its arguments: an unpickled environment is new (reset it).
+        return (_make_env, (self._args,))
 
     @property
     def field(self) -> ss.Field:
@@ -150,9 +143,16 @@ class GatherEnv(gym.Env):
         return self._field
 
     @property
-    def simulation(self) -> ss.Simulation | None:
-        """The swarm of the current episode."""
-        return self._sim
+    def allowed(self) -> np.ndarray:
+        """The unit direction of every action, float64 (K, 2) (empty: any angle)."""
+        return self._core.allowed
+
+    @property
+    def positions(self) -> np.ndarray:
+        """The robot positions of the current episode, float64 (n_robots, 2)."""
+        if not self._started:
+            raise RuntimeError("call reset() first")
+        return self._core.positions(0)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -161,61 +161,25 @@ class GatherEnv(gym.Env):
             ys, xs = np.nonzero(self._free)
             i = int(rng.integers(len(xs)))
             self._field = self._field.retarget((float(xs[i]), float(ys[i])))
-        cells = np.isfinite(self._field.distance)
-        if self._spawn is not None:
-            cells &= self._spawn
-        ys, xs = np.nonzero(cells)
-        if len(xs) == 0:
-            raise ValueError("no free pixel connected to the target to spawn robots on")
-        pick = rng.integers(len(xs), size=self.n_robots)
-        pos = np.stack([xs[pick], ys[pick]], axis=1).astype(np.float64)
-        if self.motion != "grid":
-            pos += rng.uniform(-0.45, 0.45, size=pos.shape)
-        self._sim = self._make_sim(pos, int(rng.integers(2**63)))
-        self._steps = 0
-        rem = self._sim.remaining
-        self._sum, self._max = float(rem.sum()), float(rem.max())
-        self._sum0, self._max0 = max(self._sum, 1.0), max(self._max, 1.0)
-        return self._observation(), self._info()
-
-    def _direction(self, action) -> tuple[float, float]:
-        if self.directions is None:
-            a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
-            return (math.cos(a), math.sin(a))
-        k = int(action)
-        if not 0 <= k < self.directions:
-            raise ValueError(f"action must be in 0..{self.directions - 1}, found {action}")
-        u = self._sim.allowed[k]
-        return (float(u[0]), float(u[1]))
+        obs = self._core.reset(0, self._field, int(rng.integers(2**63)), self._spawn)
+        self._started = True
+        in_target, max_rem, sum_rem, steps, _ = self._core.progress(0)
+        return obs, _info(in_target, max_rem, sum_rem, steps)
 
     def step(self, action):
-        if self._sim is None:
+        if not self._started:
             raise RuntimeError("call reset() before step()")
-        self._sim.step(self._direction(action))
-        self._steps += 1
-        rem = self._sim.remaining
-        s, m = float(rem.sum()), float(rem.max())
-        reward = (self._sum - s) / self._sum0 + (self._max - m) / self._max0 - self.time_penalty
-        self._sum, self._max = s, m
-        terminated = bool(self._sim.done)
-        truncated = not terminated and self._steps >= self.max_steps
-        return self._observation(), float(reward), terminated, truncated, self._info()
-
-    def _observation(self):
-        if self.obs_kind == "image":
-            return self._sim.image()
-        return self._sim.positions.astype(np.float32)
-
-    def _info(self) -> dict:
-        return {
-            "in_target": float(self._sim.in_target.mean()),
-            "max_remaining": self._max,
-            "sum_remaining": self._sum,
-            "steps": self._steps,
-        }
+        if self.directions is None:
+            a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+        else:
+            a = int(action)
+        obs, reward, terminated, truncated, in_target, max_rem, sum_rem, steps = (
+            self._core.step_one(a)
+        )
+        return obs, reward, terminated, truncated, _info(in_target, max_rem, sum_rem, steps)
 
     def render(self):
-        if self.render_mode != "rgb_array" or self._sim is None:
+        if self.render_mode != "rgb_array" or not self._started:
             return None
         h, w = self._free.shape
         frame = np.where(self._free[..., None], np.uint8(235), np.uint8(40)).repeat(3, axis=2)
@@ -223,6 +187,28 @@ class GatherEnv(gym.Env):
         yy, xx = np.mgrid[0:h, 0:w]
         disk = (xx - tx) ** 2 + (yy - ty) ** 2 <= max(self._field.target_radius, 0.5) ** 2
         frame[disk & self._free] = (170, 220, 170)
-        p = np.rint(self._sim.positions).astype(int)
+        p = np.rint(self.positions).astype(int)
         frame[p[:, 1].clip(0, h - 1), p[:, 0].clip(0, w - 1)] = (210, 30, 30)
         return frame
+
+
+def _info(in_target: float, max_remaining: float, sum_remaining: float, steps: int) -> dict:
+    return {
+        "in_target": in_target,
+        "max_remaining": max_remaining,
+        "sum_remaining": sum_remaining,
+        "steps": steps,
+    }
+
+
+def _make_env(args: dict) -> GatherEnv:
+    return GatherEnv(**args)
+
+
+def observation_space(obs: str, h: int, w: int, n_robots: int) -> spaces.Box:
+    """The observation space of one environment."""
+    if obs == "image":
+        return spaces.Box(0, 255, shape=(h, w, 2), dtype=np.uint8)
+    low = np.full((n_robots, 2), -0.5, dtype=np.float32)
+    high = np.tile(np.array([w - 0.5, h - 0.5], dtype=np.float32), (n_robots, 1))
+    return spaces.Box(low, high, dtype=np.float32)
