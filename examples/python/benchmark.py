@@ -8,7 +8,7 @@
    random actions, `obs="image"`, episodes of 500 steps: environment steps per second, against a
    vectorised NumPy implementation of the same grid physics, reward and
    observation, measured in the same run; and the vector form
-   (`GatherVectorEnv`, 16 environments stepped in one call) per environment-step.
+   (`GatherVectorEnv`, 64 environments stepped in one call) per environment-step.
 """
 
 import argparse
@@ -124,7 +124,7 @@ def env_bench():
     theirs = rate(ref.reset, ref.step, 8, env_steps)
     print(f"Gather-v0, 256 robots, 100×100, obs=image: {ours:,.0f} steps/s; "
           f"NumPy reference: {theirs:,.0f} steps/s ({ours / theirs:.1f}×)")
-    n = 16
+    n = 64
     venv = swarmsteer.envs.GatherVectorEnv(n, map=DATA / "vessel-100.png", target=target,
                                            target_radius=10, n_robots=256,
                                            max_steps=EPISODE, obs="image")

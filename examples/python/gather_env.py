@@ -31,7 +31,7 @@ core = env.unwrapped
 def greedy(obs):
     desired = core.field.sample(obs.astype(np.float64))
     mean = np.nanmean(desired, axis=0)
-    return int(np.argmax(core.simulation.allowed @ mean))
+    return int(np.argmax(core.allowed @ mean))
 
 
 def random_agent(obs):

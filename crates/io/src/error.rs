@@ -155,6 +155,13 @@ pub enum IoError {
         reason: String,
     },
 
+    /// The input of a swarm frame picture is inconsistent.
+    #[error("cannot draw swarm frames: {reason}")]
+    Frame {
+        /// What is wrong.
+        reason: String,
+    },
+
     /// The input of [`render_field`](crate::render_field) is inconsistent.
     #[error("cannot render field: {reason}")]
     Render {

@@ -55,9 +55,9 @@ pub use plan::{
 pub use render::{
     ACTIVE_COLOUR, ARRIVED_COLOUR, AnimationOptions, BACKGROUND_COLOURS, COLORBAR_WIDTH, FieldView,
     LEFT_COLOUR, OBSTACLE_COLOUR, ROBOT_OUTLINE_COLOUR, RenderOptions, RobotMark, SERIES_COLOURS,
-    STUCK_COLOUR, Segment, Series, SwarmFrame, UNREACHABLE_COLOUR, colormap, font,
-    isocurve_segments, isocurves_at_levels, render_field, render_reach_plot, save_png,
-    write_swarm_gif,
+    STUCK_COLOUR, Segment, Series, SwarmFrame, SwarmPainter, UNREACHABLE_COLOUR, colormap,
+    field_picture, field_picture_of, font, isocurve_segments, isocurves_at_levels, render_field,
+    render_reach_plot, save_png, write_swarm_gif,
 };
 pub use scenario::check_map_memory;
 pub use scenario::{

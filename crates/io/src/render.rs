@@ -18,7 +18,7 @@ pub use isocurve::{Segment, isocurve_segments, isocurves_at_levels};
 pub use plot::{SERIES_COLOURS, Series, render_reach_plot};
 pub use swarm::{
     ACTIVE_COLOUR, ARRIVED_COLOUR, AnimationOptions, BACKGROUND_COLOURS, LEFT_COLOUR,
-    ROBOT_OUTLINE_COLOUR, RobotMark, STUCK_COLOUR, SwarmFrame, write_swarm_gif,
+    ROBOT_OUTLINE_COLOUR, RobotMark, STUCK_COLOUR, SwarmFrame, SwarmPainter, write_swarm_gif,
 };
 
 use crate::IoError;
@@ -107,6 +107,44 @@ impl RenderOptions {
             height as u64 * s,
         )
     }
+}
+
+/// The picture of a solved field as `swarmsteer field` draws it (`field.png`): φ as
+/// colour over the free space, isocurves, direction arrows, the target.
+///
+/// # Errors
+/// As [`render_field`].
+pub fn field_picture(
+    field: &swarmsteer_core::Field<2>,
+    opts: &RenderOptions,
+) -> Result<RgbImage, IoError> {
+    field_picture_of(field, &field.phi_array(), &field.direction_array(), opts)
+}
+
+/// [`field_picture`] with φ and the directions already unpadded (as the arrays
+/// written to `.npy` files).
+///
+/// # Errors
+/// As [`render_field`].
+pub fn field_picture_of(
+    field: &swarmsteer_core::Field<2>,
+    phi: &[f64],
+    direction: &[[f64; 2]],
+    opts: &RenderOptions,
+) -> Result<RgbImage, IoError> {
+    let grid = field.grid();
+    let [width, height] = grid.shape();
+    let free = grid.layout().unpad_array(grid.free_padded());
+    let view = FieldView {
+        width,
+        height,
+        free: &free,
+        phi,
+        direction,
+        target: field.target().position,
+        target_radius: field.target().radius,
+    };
+    render_field(&view, opts)
 }
 
 /// Draws the field.

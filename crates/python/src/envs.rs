@@ -3,12 +3,16 @@
 
 use std::sync::{Arc, Mutex, MutexGuard};
 
-use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayDyn, PyArrayMethods};
 use pyo3::prelude::*;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 use swarmsteer_core::Field;
 use swarmsteer_core::sim::{Episode, Progress, RobotState, SimParams};
+use swarmsteer_io::{
+    AnimationOptions, IoError, RenderOptions, RgbImage, RobotMark, SwarmFrame, SwarmPainter,
+    field_picture,
+};
 
 use crate::convert;
 use crate::errors;
@@ -16,6 +20,9 @@ use crate::field::PyField;
 
 /// Robots per parallel task when many episodes step at once.
 const ROBOTS_PER_TASK: usize = 2048;
+/// Fewer robots in all than this step in sequence: waking the thread pool for a
+/// few microseconds of work costs more than it gains.
+const PARALLEL_ROBOTS: usize = 16384;
 
 /// The settings every episode of a batch shares.
 struct Settings {
@@ -29,6 +36,8 @@ struct Settings {
 /// The episodes and the picture of the map they share.
 struct Batch {
     episodes: Vec<Option<Episode<2>>>,
+    /// The painter of `render`, for the field it was made for.
+    painter: Option<(Arc<Field<2>>, SwarmPainter)>,
     /// (width, height) of the map.
     shape: Option<[usize; 2]>,
     /// The image observation without robots: channel 0 free space, channel 1 zero.
@@ -96,13 +105,22 @@ fn observe(e: &Episode<2>, base: &[u8], out: &mut [u8]) {
 /// Add the robots of `e` to channel 1 of the image `out`.
 fn count_robots(e: &Episode<2>, out: &mut [u8]) {
     let grid = e.field().grid();
-    let w = grid.shape()[0];
+    let [w, h] = grid.shape();
     let swarm = e.swarm();
+    let on_nodes = e.params().motion == swarmsteer_core::motion::Motion::Grid;
     for (p, s) in swarm.positions.iter().zip(&swarm.states) {
         if *s == RobotState::Unreachable {
             continue;
         }
-        if let Some([x, y]) = grid.nearest_node(*p) {
+        // Grid positions are whole numbers: no rounding needed.
+        let cell = if on_nodes {
+            Some([p[0] as isize, p[1] as isize])
+        } else {
+            grid.nearest_node(*p)
+        };
+        if let Some([x, y]) =
+            cell.filter(|&[x, y]| x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h)
+        {
             let c = &mut out[2 * (y as usize * w + x as usize) + 1];
             *c = c.saturating_add(1);
         }
@@ -121,7 +139,9 @@ fn observe_positions(e: &Episode<2>, out: &mut [f32]) {
 fn base_image(field: &Field<2>) -> Vec<u8> {
     let grid = field.grid();
     let free = grid.layout().unpad_array(grid.free_padded());
-    free.iter().flat_map(|f| [if *f { 255 } else { 0 }, 0]).collect()
+    free.iter()
+        .flat_map(|f| [if *f { 255 } else { 0 }, 0])
+        .collect()
 }
 
 /// One step's numbers for every episode.
@@ -224,6 +244,7 @@ impl PyGatherBatch {
             },
             batch: Mutex::new(Batch {
                 episodes: (0..n_envs).map(|_| None).collect(),
+                painter: None,
                 shape: None,
                 base: Vec::new(),
             }),
@@ -333,6 +354,47 @@ impl PyGatherBatch {
         self.observation_of(py, &b, i)
     }
 
+    /// Episode `i` as a picture, uint8 (H', W', 3): the frame `swarm.gif` shows for
+    /// it (the field's picture, robots coloured by state, the last direction as an
+    /// arrow, the step and the arrived count).
+    fn render<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let mut guard = self.lock();
+        let b = &mut *guard;
+        let e = Self::episode(b, i)?.clone();
+        let field = Arc::clone(e.field());
+        let max_steps = self.settings.max_steps;
+        let img = py.detach(|| -> Result<RgbImage, IoError> {
+            let fresh = !matches!(&b.painter, Some((f, _)) if Arc::ptr_eq(f, &field));
+            if fresh {
+                let render = RenderOptions::default();
+                let bg = field_picture(&field, &render)?;
+                let [w, h] = field.grid().shape();
+                // The label is sized for the longest it can be.
+                let widest = SwarmFrame {
+                    step: max_steps,
+                    positions: vec![[0.0, 0.0]; e.swarm().positions.len()],
+                    marks: vec![RobotMark::Stuck; e.swarm().positions.len()],
+                    direction: None,
+                };
+                let painter = SwarmPainter::new(
+                    &bg,
+                    w,
+                    h,
+                    render.scale_for(w, h),
+                    &[widest],
+                    &AnimationOptions::default(),
+                )?;
+                b.painter = Some((Arc::clone(&field), painter));
+            }
+            let (_, painter) = b.painter.as_ref().expect("made above");
+            let frame = SwarmFrame::of(e.progress().steps, e.swarm(), e.last_direction());
+            Ok(painter.rgb(&frame))
+        });
+        let img = img.map_err(errors::io)?;
+        let (w, h) = img.dimensions();
+        PyArray1::from_vec(py, img.into_raw()).reshape([h as usize, w as usize, 3])
+    }
+
     /// The progress of episode `i`: (in_target, max_remaining, sum_remaining, steps,
     /// done).
     fn progress(&self, i: usize) -> PyResult<(f64, f64, f64, usize, bool)> {
@@ -365,9 +427,9 @@ impl PyGatherBatch {
         action: f64,
     ) -> PyResult<(Bound<'py, PyAny>, f64, bool, bool, f64, f64, f64, usize)> {
         let mut b = self.lock();
-        let e = b.episodes[0]
-            .as_mut()
-            .ok_or_else(|| pyo3::exceptions::PyRuntimeError::new_err("call reset() before step()"))?;
+        let e = b.episodes[0].as_mut().ok_or_else(|| {
+            pyo3::exceptions::PyRuntimeError::new_err("call reset() before step()")
+        })?;
         let u = Self::direction(e, action)?;
         let p = e.step(u);
         let obs = self.observation_of(py, &b, 0)?;
@@ -434,11 +496,17 @@ impl PyGatherBatch {
         let per_task = (ROBOTS_PER_TASK / self.settings.n_robots).max(1);
         let base = &b.base;
         let episodes = &mut b.episodes;
-        let parallel = n > per_task && rayon::current_num_threads() > 1;
+        let parallel = n > per_task
+            && n * self.settings.n_robots >= PARALLEL_ROBOTS
+            && rayon::current_num_threads() > 1;
         let (progress, bytes, floats) = py.detach(|| {
             // The image of every episode starts as the map's (copied, not zeroed).
             let mut bytes = if image { base.repeat(n) } else { Vec::new() };
-            let mut floats = if image { Vec::new() } else { vec![0f32; n * len] };
+            let mut floats = if image {
+                Vec::new()
+            } else {
+                vec![0f32; n * len]
+            };
             let step_one = |e: &mut Option<Episode<2>>, u: &Option<[f64; 2]>| {
                 let e = e.as_mut().expect("checked above");
                 match u {

@@ -138,14 +138,13 @@ fn config_arg(config: Option<&Bound<'_, PyAny>>) -> PyResult<(ActuatorParams, St
         return Ok((params, format!("coil configuration '{}'", path.display())));
     }
     let text = py_to_json(obj, "config")?.to_string();
-    let params =
-        serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text))
-            .map_err(|e| {
-                errors::io(IoError::CoilConfig {
-                    path: "<dict>".into(),
-                    reason: format!("key '{}': {}", e.path(), e.inner()),
-                })
-            })?;
+    let params = serde_path_to_error::deserialize(&mut serde_json::Deserializer::from_str(&text))
+        .map_err(|e| {
+        errors::io(IoError::CoilConfig {
+            path: "<dict>".into(),
+            reason: format!("key '{}': {}", e.path(), e.inner()),
+        })
+    })?;
     Ok((params, "coil configuration '<dict>'".into()))
 }
 

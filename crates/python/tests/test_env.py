@@ -189,3 +189,23 @@ def test_vector_env_bad_arguments():
         venv.step(np.array([0, 9]))
     with pytest.raises(ValueError, match="one entry per episode"):
         venv.step(np.zeros(3, dtype=int))
+
+
+def test_render_gives_the_swarm_gif_frame():
+    env = make(render_mode="rgb_array", n_robots=32)
+    env.reset(seed=2)
+    first = env.render()
+    assert first.dtype == np.uint8 and first.ndim == 3 and first.shape[2] == 3
+    for _ in range(80):
+        env.step(3)
+    later = env.render()
+    assert later.shape == first.shape and (later != first).any()
+    green = np.all(later == np.array([40, 235, 90], dtype=np.uint8), axis=2)
+    assert green.any(), "arrived robots are drawn green"
+    env.step(7)
+    other = env.render()
+    inset = (slice(0, 60), slice(0, 60))
+    assert (other[inset] != later[inset]).any(), "the direction arrow turned"
+    plain = make().unwrapped
+    plain.reset(seed=0)
+    assert plain.render() is None

@@ -9,9 +9,7 @@ use swarmsteer_core::field::reach_fraction;
 use swarmsteer_core::{
     Boundary, Field, FieldParams, FieldSolver, FieldStats, Grid2, Pde, Sampling, Target,
 };
-use swarmsteer_io::{
-    FieldView, LoadOptions, RenderOptions, load_map, render_field, save_png, write_npy_f64,
-};
+use swarmsteer_io::{LoadOptions, RenderOptions, load_map, save_png, write_npy_f64};
 
 use crate::cli::{FieldArgs, FieldOptions, MapArgs};
 use crate::output::OutputDir;
@@ -189,21 +187,7 @@ pub fn picture(
     dir: &[[f64; 2]],
     render: &RenderOptions,
 ) -> Result<swarmsteer_io::RgbImage> {
-    let [w, h] = field.grid().shape();
-    let free: Vec<bool> = field
-        .grid()
-        .layout()
-        .unpad_array(field.grid().free_padded());
-    let view = FieldView {
-        width: w,
-        height: h,
-        free: &free,
-        phi,
-        direction: dir,
-        target: field.target().position,
-        target_radius: field.target().radius,
-    };
-    Ok(render_field(&view, render)?)
+    Ok(swarmsteer_io::field_picture_of(field, phi, dir, render)?)
 }
 
 /// Solve, optionally trace streamlines, write, and report.

@@ -9,7 +9,7 @@ use swarmsteer_core::actuation::CoilPlan;
 use swarmsteer_core::sim::{RobotState, RunOutcome, SimParams, StepRecord, Swarm, TrialDriver};
 use swarmsteer_core::steer::PolicySpec;
 use swarmsteer_io::{
-    AnimationOptions, RenderOptions, RobotMark, Series, SwarmFrame, render_reach_plot, save_png,
+    AnimationOptions, RenderOptions, Series, SwarmFrame, render_reach_plot, save_png,
     write_swarm_gif,
 };
 
@@ -101,22 +101,8 @@ pub fn attach_coils(prep: &Prepared, run: &mut Simulated) -> Result<()> {
     Ok(())
 }
 
-fn mark(s: RobotState) -> RobotMark {
-    match s {
-        RobotState::Active => RobotMark::Active,
-        RobotState::Arrived => RobotMark::Arrived,
-        RobotState::Unreachable => RobotMark::Left,
-        RobotState::Stuck => RobotMark::Stuck,
-    }
-}
-
 fn frame(step: usize, swarm: &Swarm<2>, direction: Option<[f64; 2]>) -> SwarmFrame {
-    SwarmFrame {
-        step,
-        positions: swarm.positions.clone(),
-        marks: swarm.states.iter().map(|&s| mark(s)).collect(),
-        direction,
-    }
+    SwarmFrame::of(step, swarm, direction)
 }
 
 /// Simulate `prep` with `policy` (or the fixed `plan`), recording up to

@@ -49,6 +49,7 @@ pub struct Episode<const D: usize> {
     sum0: f64,
     max0: f64,
     last: Progress,
+    last_direction: Option<[f64; D]>,
 }
 
 impl<const D: usize> Episode<D> {
@@ -84,6 +85,7 @@ impl<const D: usize> Episode<D> {
                 max_remaining: 0.0,
                 done: false,
             },
+            last_direction: None,
         };
         e.last = e.measure(0, 0.0);
         e.sum0 = e.last.sum_remaining.max(1.0);
@@ -101,7 +103,14 @@ impl<const D: usize> Episode<D> {
         } else {
             [0.0; D]
         };
-        advance(&self.field, &mut self.swarm, u, self.last.steps, &self.params);
+        advance(
+            &self.field,
+            &mut self.swarm,
+            u,
+            self.last.steps,
+            &self.params,
+        );
+        self.last_direction = Some(u);
         let before = self.last;
         let mut now = self.measure(before.steps + 1, 0.0);
         now.reward = (before.sum_remaining - now.sum_remaining) / self.sum0
@@ -118,14 +127,11 @@ impl<const D: usize> Episode<D> {
     /// [`CoreError::InvalidParameter`] when the actuator is not limited to a set of
     /// directions or `k` is not one of them.
     pub fn step_action(&mut self, k: usize) -> Result<Progress, CoreError> {
-        let u = *self
-            .allowed
-            .get(k)
-            .ok_or(CoreError::InvalidParameter {
-                name: "action",
-                value: k as f64,
-                reason: "must be the index of one of the allowed directions",
-            })?;
+        let u = *self.allowed.get(k).ok_or(CoreError::InvalidParameter {
+            name: "action",
+            value: k as f64,
+            reason: "must be the index of one of the allowed directions",
+        })?;
         Ok(self.step(u))
     }
 
@@ -144,11 +150,10 @@ impl<const D: usize> Episode<D> {
                     inside += 1;
                     continue;
                 }
-                RobotState::Active | RobotState::Stuck if on_nodes => self
-                    .field
-                    .grid()
-                    .nearest_node(*p)
-                    .and_then(|c| self.field.distance_at(c)),
+                // Exact: grid positions are whole numbers.
+                RobotState::Active | RobotState::Stuck if on_nodes => {
+                    self.field.distance_at(p.map(|x| x as isize))
+                }
                 RobotState::Active | RobotState::Stuck => self.field.distance_at_point(*p),
             }
             .unwrap_or(0.0);
@@ -178,6 +183,12 @@ impl<const D: usize> Episode<D> {
     /// The progress after the last step.
     pub fn progress(&self) -> Progress {
         self.last
+    }
+
+    /// The direction applied at the last step (after snapping; `None` before the
+    /// first).
+    pub fn last_direction(&self) -> Option<[f64; D]> {
+        self.last_direction
     }
 
     /// The swarm.

@@ -113,6 +113,34 @@ const IDX_WHITE: u8 = IDX_INK;
 const IDX_BLACK: u8 = IDX_INK + INK_LEVELS - 1;
 const IDX_TRANSPARENT: u8 = 250;
 
+impl From<swarmsteer_core::sim::RobotState> for RobotMark {
+    fn from(s: swarmsteer_core::sim::RobotState) -> Self {
+        use swarmsteer_core::sim::RobotState;
+        match s {
+            RobotState::Active => RobotMark::Active,
+            RobotState::Arrived => RobotMark::Arrived,
+            RobotState::Unreachable => RobotMark::Left,
+            RobotState::Stuck => RobotMark::Stuck,
+        }
+    }
+}
+
+impl SwarmFrame {
+    /// The frame of `swarm` at `step`, under the common `direction` of that step.
+    pub fn of(
+        step: usize,
+        swarm: &swarmsteer_core::sim::Swarm<2>,
+        direction: Option<[f64; 2]>,
+    ) -> Self {
+        Self {
+            step,
+            positions: swarm.positions.clone(),
+            marks: swarm.states.iter().map(|&s| s.into()).collect(),
+            direction,
+        }
+    }
+}
+
 impl RobotMark {
     fn index(self) -> u8 {
         match self {
@@ -156,7 +184,6 @@ pub fn write_swarm_gif(
             reason,
         })
     };
-    let (bw, bh) = background.dimensions();
     if frames.is_empty() {
         return fail("there are no frames".into());
     }
@@ -170,87 +197,15 @@ pub fn write_swarm_gif(
             ));
         }
     }
-    if scale == 0 {
-        return fail("scale must be at least 1".into());
-    }
-    if opts.max_width == 0 {
-        return fail("max_width must be at least 1".into());
-    }
-    let (map_w_px, map_h_px) = (
-        map_width as u64 * u64::from(scale),
-        map_height as u64 * u64::from(scale),
-    );
-    if map_width == 0 || map_height == 0 || map_w_px > u64::from(bw) || map_h_px > u64::from(bh) {
-        return fail(format!(
-            "the map area {map_width}×{map_height} at scale {scale} ({map_w_px}×{map_h_px} px) \
-             does not fit in the {bw}×{bh} background"
-        ));
-    }
-
-    // Output size and background.
-    let (ow, oh) = if bw > opts.max_width {
-        let f = f64::from(opts.max_width) / f64::from(bw);
-        (opts.max_width, ((f64::from(bh) * f).round() as u32).max(1))
-    } else {
-        (bw, bh)
-    };
-    if ow > u32::from(u16::MAX) || oh > u32::from(u16::MAX) {
-        return fail(format!(
-            "a GIF cannot be {ow}×{oh} pixels (at most 65535 per side)"
-        ));
-    }
-    let bg = if (ow, oh) == (bw, bh) {
-        background.clone()
-    } else {
-        imageops::resize(background, ow, oh, FilterType::Triangle)
-    };
-    let (sx, sy) = (f64::from(ow) / f64::from(bw), f64::from(oh) / f64::from(bh));
-    let map_area = [
-        ((map_w_px as f64 * sx).round() as usize).min(ow as usize),
-        ((map_h_px as f64 * sy).round() as usize).min(oh as usize),
-    ];
-    let radius = opts.robot_radius_for(f64::from(scale) * sx);
-    if !(radius.is_finite() && radius > 0.0) {
-        return fail(format!("the robot radius must be positive, not {radius}"));
-    }
-
-    let dimmed: Vec<[u8; 3]> = bg
-        .pixels()
-        .map(|p| p.0.map(|c| (f64::from(c) * DIM).round() as u8))
-        .collect();
-    let mut palette = median_cut(&dimmed, BACKGROUND_COLOURS);
-    let bg_idx = map_to_palette(&dimmed, &palette);
-    palette.resize(256, [0, 0, 0]);
-    for (i, c) in [
-        (IDX_ACTIVE, ACTIVE_COLOUR),
-        (IDX_ARRIVED, ARRIVED_COLOUR),
-        (IDX_STUCK, STUCK_COLOUR),
-        (IDX_LEFT, LEFT_COLOUR),
-        (IDX_OUTLINE, ROBOT_OUTLINE_COLOUR),
-        (IDX_TRANSPARENT, [255, 0, 255]),
-    ] {
-        palette[usize::from(i)] = c;
-    }
-    for k in 0..INK_LEVELS {
-        let v = 255 - (u32::from(k) * 255 / u32::from(INK_LEVELS - 1)) as u8;
-        palette[usize::from(IDX_INK + k)] = [v, v, v];
-    }
-    let flat_palette: Vec<u8> = palette.iter().flatten().copied().collect();
-
-    let canvas = Canvas {
-        width: ow as usize,
-        height: oh as usize,
-        map_area,
-    };
-    let to_out = |p: [f64; 2]| {
-        [
-            (p[0] + 0.5) * f64::from(scale) * sx,
-            (p[1] + 0.5) * f64::from(scale) * sy,
-        ]
-    };
     let chosen = subsample_indices(frames.len(), opts.max_frames);
-    let overlay = Overlay::new(&canvas, frames, &chosen);
-
+    let sizing: Vec<&SwarmFrame> = chosen.iter().map(|&k| &frames[k]).collect();
+    let painter = match SwarmPainter::build(background, map_width, map_height, scale, &sizing, opts)
+    {
+        Ok(p) => p,
+        Err(reason) => return fail(reason),
+    };
+    let (ow, oh) = (painter.canvas.width as u32, painter.canvas.height as u32);
+    let flat_palette: Vec<u8> = painter.palette.iter().flatten().copied().collect();
     let gif_err = |e: gif::EncodingError| match e {
         gif::EncodingError::Io(e) => e,
         other => std::io::Error::other(other),
@@ -262,13 +217,10 @@ pub fn write_swarm_gif(
         encoder.set_repeat(gif::Repeat::Infinite).map_err(gif_err)?;
 
         let mut prev: Vec<u8> = Vec::new();
-        let mut cur = bg_idx.clone();
+        let mut cur = painter.background.clone();
         let mut sub = Vec::new();
         for (n, &k) in chosen.iter().enumerate() {
-            let frame = &frames[k];
-            cur.copy_from_slice(&bg_idx);
-            canvas.draw_robots(&mut cur, frame, radius, to_out);
-            overlay.draw(&mut cur, &canvas, frame);
+            painter.paint(&frames[k], &mut cur);
             let delay = if n + 1 == chosen.len() {
                 opts.frame_delay_cs.max(FINAL_HOLD_CS)
             } else {
@@ -287,10 +239,11 @@ pub fn write_swarm_gif(
                 prev = cur.clone();
                 continue;
             }
-            let [x0, y0, x1, y1] = changed_box(&prev, &cur, canvas.width).unwrap_or([0, 0, 0, 0]);
+            let width = painter.canvas.width;
+            let [x0, y0, x1, y1] = changed_box(&prev, &cur, width).unwrap_or([0, 0, 0, 0]);
             sub.clear();
             for y in y0..=y1 {
-                let row = y * canvas.width;
+                let row = y * width;
                 for x in x0..=x1 {
                     let (p, c) = (prev[row + x], cur[row + x]);
                     sub.push(if p == c { IDX_TRANSPARENT } else { c });
@@ -307,6 +260,175 @@ pub fn write_swarm_gif(
         }
         encoder.into_inner().map_err(gif_err)?.flush()
     })
+}
+
+/// Draws swarm frames as [`write_swarm_gif`] writes them: the background downscaled,
+/// dimmed and quantised once, then per frame the robots, the direction inset and
+/// the step label. [`SwarmPainter::rgb`] gives a frame as an RGB picture, pixel for
+/// pixel the GIF's frame.
+#[derive(Debug, Clone)]
+pub struct SwarmPainter {
+    canvas: Canvas,
+    overlay: Overlay,
+    /// The background as palette indices.
+    background: Vec<u8>,
+    /// 256 palette entries.
+    palette: Vec<[u8; 3]>,
+    radius: f64,
+    /// Output pixels per map pixel along x and y.
+    out_scale: [f64; 2],
+}
+
+impl SwarmPainter {
+    /// A painter for frames over `background` (see [`write_swarm_gif`] for the
+    /// arguments); the step label is sized for `sizing` (e.g. a frame with the last
+    /// step and every robot), and reads "arrived a/n" when each has `n` robots.
+    ///
+    /// # Errors
+    /// [`IoError::Frame`] when the map area does not fit the background, `scale` or
+    /// the width limit is 0, the picture is too large, or a sizing frame's positions
+    /// and marks differ in length.
+    pub fn new(
+        background: &RgbImage,
+        map_width: usize,
+        map_height: usize,
+        scale: u32,
+        sizing: &[SwarmFrame],
+        opts: &AnimationOptions,
+    ) -> Result<Self, IoError> {
+        if let Some(f) = sizing.iter().find(|f| f.positions.len() != f.marks.len()) {
+            return Err(IoError::Frame {
+                reason: format!(
+                    "a frame (step {}) has {} positions but {} marks",
+                    f.step,
+                    f.positions.len(),
+                    f.marks.len()
+                ),
+            });
+        }
+        let refs: Vec<&SwarmFrame> = sizing.iter().collect();
+        Self::build(background, map_width, map_height, scale, &refs, opts)
+            .map_err(|reason| IoError::Frame { reason })
+    }
+
+    fn build(
+        background: &RgbImage,
+        map_width: usize,
+        map_height: usize,
+        scale: u32,
+        sizing: &[&SwarmFrame],
+        opts: &AnimationOptions,
+    ) -> Result<Self, String> {
+        let (bw, bh) = background.dimensions();
+        if scale == 0 {
+            return Err("scale must be at least 1".into());
+        }
+        if opts.max_width == 0 {
+            return Err("max_width must be at least 1".into());
+        }
+        let (map_w_px, map_h_px) = (
+            map_width as u64 * u64::from(scale),
+            map_height as u64 * u64::from(scale),
+        );
+        if map_width == 0 || map_height == 0 || map_w_px > u64::from(bw) || map_h_px > u64::from(bh)
+        {
+            return Err(format!(
+                "the map area {map_width}×{map_height} at scale {scale} ({map_w_px}×{map_h_px} px) \
+             does not fit in the {bw}×{bh} background"
+            ));
+        }
+
+        // Output size and background.
+        let (ow, oh) = if bw > opts.max_width {
+            let f = f64::from(opts.max_width) / f64::from(bw);
+            (opts.max_width, ((f64::from(bh) * f).round() as u32).max(1))
+        } else {
+            (bw, bh)
+        };
+        if ow > u32::from(u16::MAX) || oh > u32::from(u16::MAX) {
+            return Err(format!(
+                "a GIF cannot be {ow}×{oh} pixels (at most 65535 per side)"
+            ));
+        }
+        let bg = if (ow, oh) == (bw, bh) {
+            background.clone()
+        } else {
+            imageops::resize(background, ow, oh, FilterType::Triangle)
+        };
+        let (sx, sy) = (f64::from(ow) / f64::from(bw), f64::from(oh) / f64::from(bh));
+        let map_area = [
+            ((map_w_px as f64 * sx).round() as usize).min(ow as usize),
+            ((map_h_px as f64 * sy).round() as usize).min(oh as usize),
+        ];
+        let radius = opts.robot_radius_for(f64::from(scale) * sx);
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(format!("the robot radius must be positive, not {radius}"));
+        }
+
+        let dimmed: Vec<[u8; 3]> = bg
+            .pixels()
+            .map(|p| p.0.map(|c| (f64::from(c) * DIM).round() as u8))
+            .collect();
+        let mut palette = median_cut(&dimmed, BACKGROUND_COLOURS);
+        let bg_idx = map_to_palette(&dimmed, &palette);
+        palette.resize(256, [0, 0, 0]);
+        for (i, c) in [
+            (IDX_ACTIVE, ACTIVE_COLOUR),
+            (IDX_ARRIVED, ARRIVED_COLOUR),
+            (IDX_STUCK, STUCK_COLOUR),
+            (IDX_LEFT, LEFT_COLOUR),
+            (IDX_OUTLINE, ROBOT_OUTLINE_COLOUR),
+            (IDX_TRANSPARENT, [255, 0, 255]),
+        ] {
+            palette[usize::from(i)] = c;
+        }
+        for k in 0..INK_LEVELS {
+            let v = 255 - (u32::from(k) * 255 / u32::from(INK_LEVELS - 1)) as u8;
+            palette[usize::from(IDX_INK + k)] = [v, v, v];
+        }
+
+        let canvas = Canvas {
+            width: ow as usize,
+            height: oh as usize,
+            map_area,
+        };
+        let overlay = Overlay::new(&canvas, sizing);
+
+        Ok(Self {
+            canvas,
+            overlay,
+            background: bg_idx,
+            palette,
+            radius,
+            out_scale: [f64::from(scale) * sx, f64::from(scale) * sy],
+        })
+    }
+
+    /// Paint `frame` into `buf` (palette indices, the output's size).
+    fn paint(&self, frame: &SwarmFrame, buf: &mut [u8]) {
+        buf.copy_from_slice(&self.background);
+        let [kx, ky] = self.out_scale;
+        let to_out = |p: [f64; 2]| [(p[0] + 0.5) * kx, (p[1] + 0.5) * ky];
+        self.canvas.draw_robots(buf, frame, self.radius, to_out);
+        self.overlay.draw(buf, &self.canvas, frame);
+    }
+
+    /// Output size in pixels (width, height).
+    pub fn size(&self) -> (u32, u32) {
+        (self.canvas.width as u32, self.canvas.height as u32)
+    }
+
+    /// `frame` as an RGB picture: the GIF's frame, pixel for pixel.
+    pub fn rgb(&self, frame: &SwarmFrame) -> RgbImage {
+        let mut idx = vec![0u8; self.background.len()];
+        self.paint(frame, &mut idx);
+        let bytes: Vec<u8> = idx
+            .iter()
+            .flat_map(|&i| self.palette[usize::from(i)])
+            .collect();
+        let (w, h) = self.size();
+        RgbImage::from_raw(w, h, bytes).expect("one RGB triple per pixel")
+    }
 }
 
 /// Indices of the frames kept out of `n` when at most `max` (at least 2) are written:
@@ -345,6 +467,7 @@ fn changed_box(a: &[u8], b: &[u8], width: usize) -> Option<[usize; 4]> {
 }
 
 /// Geometry of the output picture.
+#[derive(Debug, Clone)]
 struct Canvas {
     width: usize,
     height: usize,
@@ -410,6 +533,7 @@ impl Canvas {
 }
 
 /// The direction inset and the step label, drawn on top of every frame.
+#[derive(Debug, Clone)]
 struct Overlay {
     /// Inset circle centre and radius (output pixels).
     centre: [f64; 2],
@@ -421,22 +545,22 @@ struct Overlay {
 }
 
 impl Overlay {
-    fn new(canvas: &Canvas, frames: &[SwarmFrame], chosen: &[usize]) -> Self {
+    fn new(canvas: &Canvas, sizing: &[&SwarmFrame]) -> Self {
         let short = canvas.map_area[0].min(canvas.map_area[1]) as f64;
         let radius = (0.075 * short).clamp(9.0, 26.0).round();
         let margin = 5.0;
         let centre = [margin + radius + 0.5, margin + radius + 0.5];
         let font_scale = if canvas.width >= 480 { 2 } else { 1 };
         // Same number of robots in every frame: show "arrived a/n".
-        let n0 = frames[chosen[0]].marks.len();
-        let total = chosen
+        let n0 = sizing.first().map_or(0, |f| f.marks.len());
+        let total = sizing
             .iter()
-            .all(|&k| frames[k].marks.len() == n0)
+            .all(|f| f.marks.len() == n0)
             .then_some(n0)
             .filter(|&n| n > 0);
-        let widest = chosen
+        let widest = sizing
             .iter()
-            .map(|&k| font::text_width(&Self::label(&frames[k], total), font_scale))
+            .map(|f| font::text_width(&Self::label(f, total), font_scale))
             .max()
             .unwrap_or(0) as usize;
         let pad = 3 * font_scale as usize;

@@ -117,3 +117,58 @@ class Simulation:
     @property
     def field(self) -> Field: ...
     def __len__(self) -> int: ...
+
+def run(
+    scenario: Union[str, os.PathLike, dict[str, Any]],
+    policy: Optional[str] = None,
+    noise: Optional[float] = None,
+    seed: Optional[int] = None,
+    trials: Optional[int] = None,
+    preset: Optional[str] = None,
+) -> dict[str, Any]: ...
+def coils(
+    plan: Union[str, os.PathLike, npt.ArrayLike],
+    config: Union[None, str, os.PathLike, dict[str, Any]] = None,
+) -> npt.NDArray[np.float64]: ...
+
+StepResult = Tuple[
+    npt.NDArray[Any],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.bool_],
+    npt.NDArray[np.bool_],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.uint64],
+]
+
+class GatherBatch:
+    def __init__(
+        self,
+        n_envs: int,
+        n_robots: int,
+        motion: str = "grid",
+        arrival: str = "absorb",
+        directions: Optional[int] = 8,
+        noise: float = 0.0,
+        time_penalty: float = 0.001,
+        max_steps: int = 2000,
+        obs: str = "image",
+    ) -> None: ...
+    @property
+    def n_envs(self) -> int: ...
+    @property
+    def allowed(self) -> npt.NDArray[np.float64]: ...
+    def reset(
+        self, i: int, field: Field, seed: int, spawn: Optional[npt.NDArray[np.bool_]] = None
+    ) -> npt.NDArray[Any]: ...
+    def observation(self, i: int) -> npt.NDArray[Any]: ...
+    def progress(self, i: int) -> Tuple[float, float, float, int, bool]: ...
+    def positions(self, i: int) -> npt.NDArray[np.float64]: ...
+    def render(self, i: int) -> npt.NDArray[np.uint8]: ...
+    def step_one(
+        self, action: float
+    ) -> Tuple[npt.NDArray[Any], float, bool, bool, float, float, float, int]: ...
+    def step(
+        self, actions: npt.ArrayLike, skip: Optional[Sequence[bool]] = None
+    ) -> StepResult: ...

@@ -231,3 +231,35 @@ fn median_cut_limits_colours() {
     let idx = map_to_palette(&few, &pal);
     assert_eq!(pal[usize::from(idx[1])], [200, 100, 0]);
 }
+
+#[test]
+fn painted_frames_are_the_gif_frames_pixel_for_pixel() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("swarm.gif");
+    let marks = vec![RobotMark::Active, RobotMark::Arrived, RobotMark::Stuck];
+    let frames: Vec<SwarmFrame> = (0..4)
+        .map(|k| {
+            let dx = 4.0 * k as f64;
+            frame(
+                k * 7,
+                vec![[10.0 + dx, 20.0], [40.0, 12.0 + dx], [55.0, 30.0]],
+                marks.clone(),
+            )
+        })
+        .collect();
+    let opts = AnimationOptions::default();
+    write_swarm_gif(&path, &background(), 60, 40, 2, &frames, &opts).unwrap();
+    let (w, h, decoded, _) = decode(&path);
+    let painter = SwarmPainter::new(&background(), 60, 40, 2, &frames, &opts).unwrap();
+    assert_eq!(painter.size(), (w, h));
+    for (k, f) in frames.iter().enumerate() {
+        assert!(painter.rgb(f) == decoded[k], "frame {k} differs");
+    }
+    // A robot moved: the frames differ where it was drawn.
+    assert!(painter.rgb(&frames[0]) != painter.rgb(&frames[1]));
+    let bad = frame(0, vec![[1.0, 1.0]], vec![]);
+    let e = SwarmPainter::new(&background(), 60, 40, 2, &[bad], &opts).unwrap_err();
+    assert!(e.to_string().contains("1 positions but 0 marks"), "{e}");
+    let e = SwarmPainter::new(&background(), 600, 40, 2, &frames, &opts).unwrap_err();
+    assert!(e.to_string().contains("does not fit"), "{e}");
+}

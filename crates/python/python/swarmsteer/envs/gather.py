@@ -37,8 +37,8 @@ class GatherEnv(gym.Env):
         arrival: ``"absorb"`` (arrived robots stay) or ``"continue"`` (they keep
             moving).
         time_penalty: subtracted from the reward every step.
-        render_mode: ``None`` or ``"rgb_array"`` (a uint8 (H, W, 3) picture:
-            obstacles dark, free space light, the target disk tinted, robots red).
+        render_mode: ``None`` or ``"rgb_array"``: ``render()`` returns the frame
+            ``swarm.gif`` would show (uint8 (H', W', 3)).
 
     Reward: with S the sum and M the maximum of the robots' remaining intrinsic
     distances to the target (0 for an absorbed robot), normalised by their values
@@ -179,17 +179,13 @@ class GatherEnv(gym.Env):
         return obs, reward, terminated, truncated, _info(in_target, max_rem, sum_rem, steps)
 
     def render(self):
+        """The current frame of ``swarm.gif`` (uint8 (H', W', 3)) with
+        ``render_mode="rgb_array"``: the field's picture, robots coloured by state
+        (white moving, green arrived, red stuck), the last direction as an arrow, the
+        step and the arrived count. None otherwise."""
         if self.render_mode != "rgb_array" or not self._started:
             return None
-        h, w = self._free.shape
-        frame = np.where(self._free[..., None], np.uint8(235), np.uint8(40)).repeat(3, axis=2)
-        tx, ty = self._field.target
-        yy, xx = np.mgrid[0:h, 0:w]
-        disk = (xx - tx) ** 2 + (yy - ty) ** 2 <= max(self._field.target_radius, 0.5) ** 2
-        frame[disk & self._free] = (170, 220, 170)
-        p = np.rint(self.positions).astype(int)
-        frame[p[:, 1].clip(0, h - 1), p[:, 0].clip(0, w - 1)] = (210, 30, 30)
-        return frame
+        return self._core.render(0)
 
 
 def _info(in_target: float, max_remaining: float, sum_remaining: float, steps: int) -> dict:
