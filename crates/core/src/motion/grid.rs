@@ -49,7 +49,13 @@ pub fn grid_move<const D: usize>(grid: &Grid<D>, p: [f64; D], v: [f64; D]) -> ([
     if v.iter().all(|&x| x == 0.0) {
         return (p, false);
     }
-    let Some(c) = grid.nearest_node(p) else {
+    // Robots on the grid sit on whole numbers: their cell is exact, no rounding.
+    let exact = p.map(|x| x as isize);
+    let c = if (0..D).all(|k| exact[k] as f64 == p[k]) {
+        exact
+    } else if let Some(c) = grid.nearest_node(p) {
+        c
+    } else {
         return (p, true);
     };
     let mut n = c;
