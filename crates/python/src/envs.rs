@@ -127,6 +127,47 @@ fn count_robots(e: &Episode<2>, out: &mut [u8]) {
     }
 }
 
+/// Step every episode along its direction (`None`: not stepped, no reward) and write
+/// its observation into its `len`-long chunk of `out`, in parallel when asked.
+fn step_all<T: Send>(
+    episodes: &mut [Option<Episode<2>>],
+    dirs: &[Option<[f64; 2]>],
+    out: &mut [T],
+    len: usize,
+    parallel: bool,
+    per_task: usize,
+    write: impl Fn(&Episode<2>, &mut [T]) + Sync,
+) -> Vec<Progress> {
+    let one = |(e, u): (&mut Option<Episode<2>>, &Option<[f64; 2]>), chunk: &mut [T]| {
+        let e = e.as_mut().expect("every episode was reset");
+        let p = match u {
+            Some(u) => e.step(*u),
+            None => Progress {
+                reward: 0.0,
+                ..e.progress()
+            },
+        };
+        write(e, chunk);
+        p
+    };
+    if parallel {
+        episodes
+            .par_iter_mut()
+            .zip(dirs.par_iter())
+            .zip(out.par_chunks_mut(len))
+            .with_min_len(per_task)
+            .map(|(pair, chunk)| one(pair, chunk))
+            .collect()
+    } else {
+        episodes
+            .iter_mut()
+            .zip(dirs)
+            .zip(out.chunks_mut(len))
+            .map(|(pair, chunk)| one(pair, chunk))
+            .collect()
+    }
+}
+
 /// Write the positions of `e` as float32 x, y into `out`.
 fn observe_positions(e: &Episode<2>, out: &mut [f32]) {
     for (o, p) in out.chunks_exact_mut(2).zip(&e.swarm().positions) {
@@ -507,60 +548,26 @@ impl PyGatherBatch {
             } else {
                 vec![0f32; n * len]
             };
-            let step_one = |e: &mut Option<Episode<2>>, u: &Option<[f64; 2]>| {
-                let e = e.as_mut().expect("checked above");
-                match u {
-                    Some(u) => e.step(*u),
-                    // Not stepped (just reset): no reward.
-                    None => Progress {
-                        reward: 0.0,
-                        ..e.progress()
-                    },
-                }
-            };
-            let progress: Vec<Progress> = match (image, parallel) {
-                (true, true) => episodes
-                    .par_iter_mut()
-                    .zip(dirs.par_iter())
-                    .zip(bytes.par_chunks_mut(len))
-                    .with_min_len(per_task)
-                    .map(|((e, u), out)| {
-                        let p = step_one(e, u);
-                        count_robots(e.as_ref().expect("stepped"), out);
-                        p
-                    })
-                    .collect(),
-                (true, false) => episodes
-                    .iter_mut()
-                    .zip(&dirs)
-                    .zip(bytes.chunks_mut(len))
-                    .map(|((e, u), out)| {
-                        let p = step_one(e, u);
-                        count_robots(e.as_ref().expect("stepped"), out);
-                        p
-                    })
-                    .collect(),
-                (false, true) => episodes
-                    .par_iter_mut()
-                    .zip(dirs.par_iter())
-                    .zip(floats.par_chunks_mut(len))
-                    .with_min_len(per_task)
-                    .map(|((e, u), out)| {
-                        let p = step_one(e, u);
-                        observe_positions(e.as_ref().expect("stepped"), out);
-                        p
-                    })
-                    .collect(),
-                (false, false) => episodes
-                    .iter_mut()
-                    .zip(&dirs)
-                    .zip(floats.chunks_mut(len))
-                    .map(|((e, u), out)| {
-                        let p = step_one(e, u);
-                        observe_positions(e.as_ref().expect("stepped"), out);
-                        p
-                    })
-                    .collect(),
+            let progress = if image {
+                step_all(
+                    episodes,
+                    &dirs,
+                    &mut bytes,
+                    len,
+                    parallel,
+                    per_task,
+                    count_robots,
+                )
+            } else {
+                step_all(
+                    episodes,
+                    &dirs,
+                    &mut floats,
+                    len,
+                    parallel,
+                    per_task,
+                    observe_positions,
+                )
             };
             (progress, bytes, floats)
         });
