@@ -619,6 +619,10 @@ pub struct FieldArgs {
     /// Picture: number of isocurves (0–1000).
     #[arg(long, default_value_t = 24, value_name = "N", value_parser = parse::isocurves)]
     pub isocurves: usize,
+    /// Which files to write, comma-separated: phi (phi.npy), distance (distance.npy),
+    /// direction (direction.npy), png (field.png) [default: all four].
+    #[arg(long, value_name = "LIST", value_parser = parse::field_outputs)]
+    pub outputs: Option<crate::commands::field::Outputs>,
 }
 
 /// `swarmsteer demo`.
@@ -779,6 +783,11 @@ pub mod parse {
             return Err(format!("at most {MAX_ISOCURVES} isocurves, found {n}"));
         }
         Ok(n)
+    }
+
+    /// A list of field outputs (`phi,distance,direction,png`, any subset, no repeats).
+    pub fn field_outputs(s: &str) -> Result<crate::commands::field::Outputs, String> {
+        crate::commands::field::Outputs::parse(s)
     }
 
     /// The most isocurves a field picture draws (each costs a pass over the map).

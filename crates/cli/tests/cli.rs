@@ -108,6 +108,70 @@ fn field_writes_arrays_picture_and_json() {
     assert!(img.0 >= 480 && img.1 >= 320);
 }
 
+#[test]
+fn field_outputs_writes_only_the_files_asked_for_with_the_same_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = data("channel.png");
+    let run = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "field",
+            map.to_str().unwrap(),
+            "--target",
+            "35,255",
+            "--pde",
+            "harmonic",
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let o = swarmsteer(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        v["outputs"].as_array().unwrap().len()
+    };
+    let (all, some) = (dir.path().join("all"), dir.path().join("some"));
+    assert_eq!(run(&all, &[]), 4);
+    assert_eq!(run(&some, &["--outputs", "png, phi"]), 2);
+    let mut names: Vec<String> = std::fs::read_dir(&some)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["field.png", "phi.npy"]);
+    for f in ["phi.npy", "field.png"] {
+        assert_eq!(
+            std::fs::read(all.join(f)).unwrap(),
+            std::fs::read(some.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // Only the files to be written need --force.
+    let only = dir.path().join("only");
+    assert_eq!(run(&only, &["--outputs", "distance"]), 1);
+    assert_eq!(run(&only, &["--outputs", "direction"]), 1);
+    let out = some.to_str().unwrap();
+    for (list, needle) in [
+        ("phi,phi", "listed twice"),
+        ("phi,curl", "unknown output 'curl'"),
+        ("", "empty name"),
+    ] {
+        usage_error(
+            &[
+                "field",
+                map.to_str().unwrap(),
+                "--target",
+                "35,255",
+                "--out",
+                out,
+                "--outputs",
+                list,
+            ],
+            &[needle],
+        );
+    }
+}
+
 fn image_size(p: &Path) -> (u32, u32) {
     let bytes = std::fs::read(p).unwrap();
     assert_eq!(&bytes[1..4], b"PNG");

@@ -85,6 +85,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             None,
             &out,
             &RenderOptions::default(),
+            super::field::Outputs::default(),
             0.0,
         )?;
         let s = r.streamlines.expect("streamlines were asked for");

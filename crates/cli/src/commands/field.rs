@@ -145,35 +145,122 @@ pub fn params(args: &FieldOptions) -> FieldParams {
     }
 }
 
-/// Write the arrays and the picture of `field` into `out`; returns the paths.
+/// Which of the files of `field` to write.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Outputs {
+    /// `phi.npy`.
+    pub phi: bool,
+    /// `distance.npy`.
+    pub distance: bool,
+    /// `direction.npy`.
+    pub direction: bool,
+    /// `field.png`.
+    pub png: bool,
+}
+
+impl Default for Outputs {
+    fn default() -> Self {
+        Self {
+            phi: true,
+            distance: true,
+            direction: true,
+            png: true,
+        }
+    }
+}
+
+impl Outputs {
+    /// Parse `phi,distance,direction,png` (any non-empty subset, in any order).
+    ///
+    /// # Errors
+    /// An unknown or repeated name, or an empty list.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let mut o = Self {
+            phi: false,
+            distance: false,
+            direction: false,
+            png: false,
+        };
+        for name in s.split(',').map(str::trim) {
+            let slot = match name {
+                "phi" => &mut o.phi,
+                "distance" => &mut o.distance,
+                "direction" => &mut o.direction,
+                "png" => &mut o.png,
+                "" => {
+                    return Err(
+                        "an empty name in the list (known: phi, distance, direction, png)".into(),
+                    );
+                }
+                other => {
+                    return Err(format!(
+                        "unknown output '{other}' (known: phi, distance, direction, png)"
+                    ));
+                }
+            };
+            if *slot {
+                return Err(format!("'{name}' is listed twice"));
+            }
+            *slot = true;
+        }
+        Ok(o)
+    }
+
+    /// The file names chosen, in the order of [`FIELD_FILES`].
+    pub fn files(&self) -> Vec<&'static str> {
+        FIELD_FILES
+            .iter()
+            .zip([self.phi, self.distance, self.direction, self.png])
+            .filter(|(_, on)| *on)
+            .map(|(f, _)| *f)
+            .collect()
+    }
+}
+
+/// Write the chosen arrays and the picture of `field` into `out`; returns the paths.
 pub fn write_outputs(
     field: &Field<2>,
     out: &OutputDir,
     render: &RenderOptions,
+    which: Outputs,
 ) -> Result<Vec<String>> {
     let [w, h] = field.grid().shape();
-    let phi = field.phi_array();
-    let dist = field.distance_array();
-    let dir = field.direction_array();
-    let flat: Vec<f64> = dir.iter().flatten().copied().collect();
+    // The picture needs φ and the directions even when their files are not asked for.
+    let phi = (which.phi || which.png).then(|| field.phi_array());
+    let dir = (which.direction || which.png).then(|| field.direction_array());
     // Everything that can fail for a reason other than the disk comes first, so a
     // bad option writes nothing; each file is then written whole or not at all.
-    let img = picture(field, &phi, &dir, render)?;
+    let img = match (which.png, &phi, &dir) {
+        (true, Some(phi), Some(dir)) => Some(picture(field, phi, dir, render)?),
+        _ => None,
+    };
     out.create()?;
     // Two at a time: encoding the picture and the largest array overlap the rest.
     let (first, second) = rayon::join(
-        || {
-            write_npy_f64(&out.file("direction.npy"), &[h, w, 2], &flat)?;
-            write_npy_f64(&out.file("distance.npy"), &[h, w], &dist)
+        || -> Result<(), swarmsteer_io::IoError> {
+            if let (true, Some(dir)) = (which.direction, &dir) {
+                let flat: Vec<f64> = dir.iter().flatten().copied().collect();
+                write_npy_f64(&out.file("direction.npy"), &[h, w, 2], &flat)?;
+            }
+            if which.distance {
+                write_npy_f64(&out.file("distance.npy"), &[h, w], &field.distance_array())?;
+            }
+            Ok(())
         },
-        || {
-            save_png(&out.file("field.png"), &img)?;
-            write_npy_f64(&out.file("phi.npy"), &[h, w], &phi)
+        || -> Result<(), swarmsteer_io::IoError> {
+            if let Some(img) = &img {
+                save_png(&out.file("field.png"), img)?;
+            }
+            if let (true, Some(phi)) = (which.phi, &phi) {
+                write_npy_f64(&out.file("phi.npy"), &[h, w], phi)?;
+            }
+            Ok(())
         },
     );
     first?;
     second?;
-    Ok(FIELD_FILES
+    Ok(which
+        .files()
         .iter()
         .map(|f| out.file(f).display().to_string())
         .collect())
@@ -201,6 +288,7 @@ pub fn compute(
     pixel_size: Option<f64>,
     out: &OutputDir,
     render: &RenderOptions,
+    which: Outputs,
     load_s: f64,
 ) -> Result<(Field<2>, FieldReport)> {
     let t0 = Instant::now();
@@ -225,7 +313,7 @@ pub fn compute(
         }
     });
     let tw = Instant::now();
-    let outputs = write_outputs(&field, out, render)?;
+    let outputs = write_outputs(&field, out, render, which)?;
     let write_s = tw.elapsed().as_secs_f64();
     let max_distance_px = field
         .distance_array()
@@ -269,7 +357,8 @@ pub fn run(all: &FieldArgs) -> Result<()> {
     // before it is decoded, and the output folder before the solve.
     params.validate()?;
     check_map_size(&all.map, &params)?;
-    let out = OutputDir::prepare(&all.out, &FIELD_FILES, all.force)?;
+    let which = all.outputs.unwrap_or_default();
+    let out = OutputDir::prepare(&all.out, &which.files(), all.force)?;
     let grid = read_map(&all.map, &args.map_args)?;
     let load_s = t0.elapsed().as_secs_f64();
     // Fail on a bad target before creating any output.
@@ -291,6 +380,7 @@ pub fn run(all: &FieldArgs) -> Result<()> {
         args.map_args.pixel_size,
         &out,
         &render,
+        which,
         load_s,
     )?;
     if report.stats.unreachable_nodes > 0 {
