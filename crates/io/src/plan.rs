@@ -45,13 +45,29 @@ pub struct CoilRow {
 /// # Errors
 /// [`IoError::Write`] naming the file.
 pub fn write_plan(path: &Path, plan: &[[f64; 2]]) -> Result<(), IoError> {
-    crate::write_atomic(path, |w| {
-        writeln!(w, "{PLAN_HEADER}")?;
-        for (i, [ux, uy]) in plan.iter().enumerate() {
-            writeln!(w, "{i},{},{ux},{uy}", uy.atan2(*ux))?;
-        }
-        Ok(())
-    })
+    crate::write_atomic(path, |w| w.write_all(format_plan(plan).as_bytes()))
+}
+
+/// The text of the plan file of `plan` (as [`write_plan`] writes it), for callers
+/// that send it elsewhere than to a file (a download from the live viewer).
+///
+/// # Example
+/// ```
+/// let text = swarmsteer_io::plan::format_plan(&[[1.0, 0.0], [0.0, 0.0]]);
+/// assert_eq!(text, "step,angle_rad,ux,uy\n0,0,1,0\n1,0,0,0\n");
+/// let back = swarmsteer_io::parse_plan(&text, std::path::Path::new("plan.csv")).unwrap();
+/// assert_eq!(back, [[1.0, 0.0], [0.0, 0.0]]);
+/// ```
+pub fn format_plan(plan: &[[f64; 2]]) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::with_capacity(24 + 48 * plan.len());
+    out.push_str(PLAN_HEADER);
+    out.push('\n');
+    for (i, [ux, uy]) in plan.iter().enumerate() {
+        // (Writing to a String cannot fail.)
+        let _ = writeln!(out, "{i},{},{ux},{uy}", uy.atan2(*ux));
+    }
+    out
 }
 
 /// Read a plan file (see the [module docs](self)).

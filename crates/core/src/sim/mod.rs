@@ -497,6 +497,44 @@ fn count_reached<const D: usize>(field: &Field<D>, swarm: &Swarm<D>, arrival: Ar
     }
 }
 
+/// Make `swarm` ready for its first step, as [`simulate`] does before it steps: under
+/// grid motion every robot moves to the centre of its cell, robots starting on the
+/// target have arrived (under `absorb`), and every robot's speed factor is drawn from
+/// the robot model with the run's seed. A caller that steps a run itself (a live
+/// viewer) calls this once, then [`decide`] and [`advance`] for each step, and gets
+/// exactly the run of [`simulate`].
+pub fn start<const D: usize>(field: &Field<D>, swarm: &mut Swarm<D>, params: &SimParams) {
+    let roll = params.rollout(field);
+    for p in &mut swarm.positions {
+        *p = roll.settle(*p);
+    }
+    if params.arrival == Arrival::Absorb {
+        for (p, s) in swarm.positions.iter().zip(swarm.states.iter_mut()) {
+            if *s == RobotState::Active && field.has_arrived(*p) {
+                *s = RobotState::Arrived;
+            }
+        }
+    }
+    swarm.assign_speeds(&params.robots, params.seed);
+}
+
+/// The common direction `policy` chooses at `step` for `swarm` (the robots taking
+/// part, their features and speed factors, the previous non-zero direction), as the
+/// actuator can produce it: one step of [`simulate`] before the robots move.
+pub fn decide<const D: usize>(
+    field: &Field<D>,
+    swarm: &Swarm<D>,
+    policy: &mut dyn Policy<D>,
+    step: usize,
+    previous: Option<[f64; D]>,
+    params: &SimParams,
+) -> [f64; D] {
+    let allowed: Vec<[f64; D]> = params.allowed();
+    let agents = agents(field, swarm, params.sampling);
+    let ctx = params.context(field, &agents, step, previous, &allowed, &swarm.speed);
+    snap(policy.direction(&ctx), &allowed)
+}
+
 /// Run a simulation until every agent has arrived (under `absorb`), the plan ends,
 /// or `max_steps`. `observe` is called after every step with the step number, the
 /// swarm and the direction applied.
@@ -512,22 +550,8 @@ pub fn simulate<const D: usize>(
 ) -> Result<RunOutcome<D>, CoreError> {
     params.validate()?;
     let t0 = Instant::now();
-    let allowed: Vec<[f64; D]> = params.allowed();
-    // Under grid motion every robot starts on the centre of its cell.
-    let roll = params.rollout(field);
-    for p in &mut swarm.positions {
-        *p = roll.settle(*p);
-    }
-    // Robots starting on the target have arrived.
-    if params.arrival == Arrival::Absorb {
-        for (p, s) in swarm.positions.iter().zip(swarm.states.iter_mut()) {
-            if *s == RobotState::Active && field.has_arrived(*p) {
-                *s = RobotState::Arrived;
-            }
-        }
-    }
+    start(field, swarm, params);
     let agents_total = swarm.agents();
-    swarm.assign_speeds(&params.robots, params.seed);
     let bound = lower_bound(field, swarm, params);
     let mut worst_step_s = 0.0f64;
     let mut steps = Vec::new();
@@ -543,11 +567,7 @@ pub fn simulate<const D: usize>(
         let t_step = Instant::now();
         let u = match &mut driver {
             Driver::Plan(plan) => plan[step],
-            Driver::Policy(policy) => {
-                let agents = agents(field, swarm, params.sampling);
-                let ctx = params.context(field, &agents, step, previous, &allowed, &swarm.speed);
-                snap(policy.direction(&ctx), &allowed)
-            }
+            Driver::Policy(policy) => decide(field, swarm, &mut **policy, step, previous, params),
         };
         let reached = advance(field, swarm, u, step, params);
         worst_step_s = worst_step_s.max(t_step.elapsed().as_secs_f64());

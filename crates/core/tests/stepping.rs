@@ -1,0 +1,96 @@
+//! A run stepped by hand with `sim::start`, `sim::decide` and `sim::advance` (as a
+//! live viewer steps it) is the run of `sim::simulate`, bit for bit.
+
+use swarmsteer_core::maps;
+use swarmsteer_core::motion::{Motion, RobotModel};
+use swarmsteer_core::sim::{
+    Driver, RobotState, SimParams, Swarm, advance, decide, simulate, spawn_in_regions, start,
+};
+use swarmsteer_core::steer::PolicySpec;
+use swarmsteer_core::{Field, FieldParams, FieldSolver, Target};
+
+fn branch_field() -> Field<2> {
+    let m = maps::branch();
+    FieldSolver::new(m.canvas.into_grid(), FieldParams::default())
+        .unwrap()
+        .solve(&Target {
+            position: m.target,
+            radius: m.target_radius,
+        })
+        .unwrap()
+}
+
+/// `steps` steps by hand: the directions and the final swarm.
+fn by_hand(
+    field: &Field<2>,
+    start_positions: &[[f64; 2]],
+    spec: &PolicySpec,
+    params: &SimParams,
+    steps: usize,
+) -> (Vec<[f64; 2]>, Swarm<2>) {
+    let mut swarm = Swarm::new(field, start_positions.to_vec()).unwrap();
+    let mut policy = spec.build::<2>().unwrap();
+    start(field, &mut swarm, params);
+    let mut previous = None;
+    let mut plan = Vec::new();
+    for step in 0..steps {
+        if !swarm.states.contains(&RobotState::Active) {
+            break;
+        }
+        let u = decide(field, &swarm, &mut *policy, step, previous, params);
+        advance(field, &mut swarm, u, step, params);
+        plan.push(u);
+        if u != [0.0; 2] {
+            previous = Some(u);
+        }
+    }
+    (plan, swarm)
+}
+
+#[test]
+fn stepping_by_hand_is_simulate() {
+    let field = branch_field();
+    let regions = [[360.0, 30.0, 466.0, 80.0], [360.0, 240.0, 466.0, 290.0]];
+    let robots = spawn_in_regions(&field, &regions, 120, 4).unwrap();
+    let cases = [
+        ("critical", Motion::Slide, 0.3, RobotModel::default()),
+        (
+            "mean-shift",
+            Motion::Slide,
+            0.0,
+            RobotModel {
+                speed_cv: 0.2,
+                stick_wall: 0.002,
+                ..RobotModel::default()
+            },
+        ),
+        ("gather", Motion::Grid, 0.0, RobotModel::default()),
+    ];
+    for (name, motion, noise, model) in cases {
+        let params = SimParams {
+            max_steps: 150,
+            noise,
+            motion,
+            robots: model,
+            seed: 7,
+            ..SimParams::default()
+        };
+        let spec = PolicySpec::from_name(name).unwrap();
+        let (plan, swarm) = by_hand(&field, &robots, &spec, &params, params.max_steps);
+        let mut sim_swarm = Swarm::new(&field, robots.clone()).unwrap();
+        let mut policy = spec.build::<2>().unwrap();
+        let outcome = simulate(
+            &field,
+            &mut sim_swarm,
+            Driver::Policy(&mut *policy),
+            &params,
+            |_, _, _| {},
+        )
+        .unwrap();
+        let sim_plan: Vec<[f64; 2]> = outcome.steps.iter().map(|s| s.direction).collect();
+        assert_eq!(plan, sim_plan, "{name}: the directions differ");
+        assert_eq!(swarm.positions, sim_swarm.positions, "{name}: positions");
+        assert_eq!(swarm.states, sim_swarm.states, "{name}: states");
+        assert_eq!(swarm.speed, sim_swarm.speed, "{name}: speed factors");
+    }
+}
