@@ -47,6 +47,68 @@ pub enum Command {
     /// Generate a seeded vessel tree or maze map (PNG) and, optionally, a scenario.
     #[command(long_about = MAPS_HELP)]
     Maps(MapsArgs),
+    /// Serve the live viewer: watch, steer and edit a swarm in the browser.
+    #[command(long_about = SERVE_HELP)]
+    Serve(ServeArgs),
+}
+
+const SERVE_HELP: &str = "Serve the live viewer: watch, steer and edit a swarm in the browser.
+
+The page (embedded in the binary, no network needed) shows the map with φ as colour,
+isocurves and direction arrows, the swarm moving live, the common direction and its
+coil field, and the reach curve. Click to move the target (the field is re-solved on
+the prepared map), drag to draw or erase walls (the map is prepared again), drag a
+rectangle to place the robots; play, pause, step, speed, policy, noise and motion
+model are on the right. The same JSON API is open to scripts (see the README).
+
+Without a scenario: the built-in branch map with 1000 robots in its leaves.
+
+Examples:
+  swarmsteer serve ../shared/maps/obstacles.json --open
+  swarmsteer serve --map tests/data/channel.png --target 35,255 --robots 10000
+  swarmsteer serve --port 0          # any free port; the address is printed";
+
+/// `swarmsteer serve`.
+#[derive(Debug, Clone, Args)]
+pub struct ServeArgs {
+    /// Scenario file (.json interchange format or .toml) [default: the built-in
+    /// branch map].
+    #[arg(value_name = "SCENARIO", conflicts_with = "map")]
+    pub scenario: Option<PathBuf>,
+    /// A map (image or CSV grid) instead of a scenario; needs --target.
+    #[arg(long, value_name = "MAP", requires = "target")]
+    pub map: Option<PathBuf>,
+    /// The target with --map, `X,Y` in pixels.
+    #[arg(long, value_name = "X,Y", allow_hyphen_values = true, requires = "map")]
+    pub target: Option<Point>,
+    /// The target radius with --map, pixels.
+    #[arg(long, default_value_t = 5.0, value_name = "R", value_parser = parse::target_radius)]
+    pub target_radius: f64,
+    /// Number of robots: drawn over the free space with --map, in the leaves of the
+    /// built-in map, in the scenario's regions (over the whole map when it lists
+    /// points) [default: 1000, or the scenario's].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=200_000))]
+    pub robots: Option<u64>,
+    /// Policy [default: the scenario's `[policy]`, else critical (gather under grid
+    /// motion)].
+    #[arg(long, value_name = "NAME", value_parser = parse::policy)]
+    pub policy: Option<String>,
+    /// Interior equation of the field [default: the scenario's, else biharmonic].
+    #[arg(long, value_enum)]
+    pub pde: Option<PdeArg>,
+    /// Port to listen on (0: any free port).
+    #[arg(long, default_value_t = 8080)]
+    pub port: u16,
+    /// Address to listen on: 127.0.0.1 serves this machine only; 0.0.0.0 every
+    /// network it is on.
+    #[arg(long, default_value = "127.0.0.1", value_name = "ADDR")]
+    pub host: std::net::IpAddr,
+    /// Open the page in the default browser.
+    #[arg(long)]
+    pub open: bool,
+    /// Start the simulation at once (it starts paused).
+    #[arg(long)]
+    pub play: bool,
 }
 
 const MAPS_HELP: &str =
@@ -514,6 +576,11 @@ pub struct ControlArgs {
     /// skipped.
     #[arg(long, default_value_t = 64, value_name = "MIB", value_parser = clap::value_parser!(u64).range(1..=4096))]
     pub max_line_mib: u64,
+    /// Serve a read-only live view of the loop (the positions received, the field,
+    /// the directions answered) on http://127.0.0.1:PORT/ (0: any free port; the
+    /// address goes to stderr).
+    #[arg(long, value_name = "PORT")]
+    pub viewer: Option<u16>,
 }
 
 /// A finite number ≥ 0.

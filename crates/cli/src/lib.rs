@@ -35,5 +35,6 @@ pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
         cli::Command::Demo(a) => commands::demo::run(&a),
         cli::Command::Bench(a) => commands::bench::run(&a),
         cli::Command::Maps(a) => commands::maps::run(&a),
+        cli::Command::Serve(a) => commands::serve::run(&a),
     }
 }

@@ -246,7 +246,7 @@ async fn get_map(State(app): State<App>) -> Response {
     }
 }
 
-#[derive(Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TargetRequest {
     target: [f64; 2],
@@ -272,7 +272,7 @@ async fn post_target(
     Ok(json_response(StatusCode::OK, &v))
 }
 
-#[derive(Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct WallsRequest {
     #[serde(default)]
@@ -293,7 +293,7 @@ async fn post_walls(
     Ok(json_response(StatusCode::OK, &v))
 }
 
-#[derive(Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(rename_all = "lowercase")]
 enum Action {
     Play,
@@ -302,7 +302,7 @@ enum Action {
     Reset,
 }
 
-#[derive(Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ControlRequest {
     action: Action,
@@ -338,7 +338,7 @@ async fn post_control(
     Ok(json_response(StatusCode::OK, &v))
 }
 
-#[derive(Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PolicyRequest {
     name: String,
@@ -368,7 +368,7 @@ async fn post_settings(
     Ok(json_response(StatusCode::OK, &v))
 }
 
-#[derive(Deserialize)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SpawnRequest {
     #[serde(default)]

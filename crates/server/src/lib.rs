@@ -36,9 +36,9 @@
 //! let mut live = Live::new(prepared, Spawn::Regions { regions, count: 50, seed: 1 })?;
 //! live.step_n(100)?;
 //! // Move the target into the lower leaves: the field is re-solved on the prepared map.
-//! let r = live.set_target([400.0, 250.0], Some(8.0))?;
+//! let r = live.set_target([347.0, 253.0], Some(8.0))?;
 //! assert!(r.solve_ms > 0.0);
-//! assert_eq!(live.state(false).target, [400.0, 250.0]);
+//! assert_eq!(live.state(false).target, [347.0, 253.0]);
 //! // A target in a wall is refused with a 400 and changes nothing.
 //! let e = live.set_target([5.0, 5.0], None).unwrap_err();
 //! assert_eq!(e.status(), 400);
@@ -55,6 +55,6 @@ pub mod server;
 pub mod watch;
 
 pub use error::ServerError;
-pub use live::{Live, Retarget, Settings, State, WallEdit};
+pub use live::{Live, Retarget, Settings, State, WallEdit, scenario_for_map};
 pub use server::{DEFAULT_BODY_LIMIT, Server, ServerConfig, WatchHandle};
 pub use watch::Watched;

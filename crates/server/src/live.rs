@@ -20,6 +20,7 @@
 //! until no robot is left to steer.
 
 use std::collections::VecDeque;
+use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -293,6 +294,42 @@ impl Live {
         let spawn = scenario.spawn.clone();
         let prepared = prepare(scenario, memory_limit)?;
         Self::new(prepared, spawn)
+    }
+
+    /// A live run of the built-in branch map (the paper's Fig. 5 channel) with
+    /// `count` robots drawn in its four leaves: what `swarmsteer serve` shows
+    /// without a scenario.
+    ///
+    /// # Errors
+    /// A count of 0 or above [`MAX_ROBOTS`].
+    pub fn builtin_branch(count: usize) -> Result<Self, ServerError> {
+        if count == 0 || count > MAX_ROBOTS {
+            return Err(bad(format!(
+                "robots must be between 1 and {MAX_ROBOTS}, found {count}"
+            )));
+        }
+        let regions = vec![
+            [360.0, 30.0, 466.0, 80.0],
+            [360.0, 100.0, 466.0, 150.0],
+            [360.0, 170.0, 466.0, 220.0],
+            [360.0, 240.0, 466.0, 290.0],
+        ];
+        let seed = 1;
+        let prepared = swarmsteer_io::scenario::builtin(
+            swarmsteer_core::maps::branch(),
+            &regions,
+            count,
+            seed,
+            100_000,
+        )?;
+        Self::new(
+            prepared,
+            Spawn::Regions {
+                regions,
+                count,
+                seed,
+            },
+        )
     }
 
     /// The current field.
@@ -938,6 +975,45 @@ impl Live {
         }
         doc
     }
+}
+
+/// A scenario for a bare map (an image or a CSV grid, read with the default
+/// options): the target with its radius, `count` robots drawn over the whole free
+/// space connected to the target (seed 0), the default settings. It goes through
+/// [`swarmsteer_io::scenario::parse`], so every value is checked there.
+///
+/// # Errors
+/// A map that cannot be read; a bad target or count.
+pub fn scenario_for_map(
+    map: &Path,
+    target: [f64; 2],
+    target_radius: f64,
+    count: usize,
+) -> Result<Scenario, ServerError> {
+    let image = swarmsteer_io::load_map(map, &swarmsteer_io::LoadOptions::default())?;
+    let absolute = std::path::absolute(map).unwrap_or_else(|_| map.to_path_buf());
+    let name = map
+        .file_stem()
+        .map_or_else(|| "map".to_string(), |s| s.to_string_lossy().into_owned());
+    let text = json!({
+        "name": name,
+        "map": absolute,
+        "target": target,
+        "target_radius": target_radius,
+        "spawn": {
+            "regions": [[0, 0, image.width, image.height]],
+            "count": count,
+            "seed": 0,
+        },
+        "max_steps": 100_000,
+    })
+    .to_string();
+    let source = absolute.with_extension("json");
+    Ok(swarmsteer_io::scenario::parse(
+        &text,
+        swarmsteer_io::ScenarioFormat::Json,
+        &source,
+    )?)
 }
 
 /// The reach curve as JSON (see [`Live::reach`]).

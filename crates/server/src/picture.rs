@@ -171,8 +171,12 @@ mod tests {
         let (w, h) = (20, 10);
         let free: Vec<bool> = (0..w * h)
             .map(|i| {
-                let (x, y) = (i % w, i / w);
-                !(x == 10 && y < 7) && !(x == 18 && y == 0) && !(x == 19 && y == 1)
+                let wall = match (i % w, i / w) {
+                    (10, y) => y < 7,
+                    (18, 0) | (19, 1) => true,
+                    _ => false,
+                };
+                !wall
             })
             .collect();
         let grid = Grid2::new([w, h], &free).unwrap();

@@ -7,8 +7,12 @@
 //! "arrived": m, "replanned": b}`, or `{"line": n, "error": "..."}` for a line that
 //! cannot be used (malformed, blank, not UTF-8, too long); the loop goes on, and end
 //! of input ends it. The steering itself is [`swarmsteer_core::control::Controller`].
+//! With `--viewer PORT` a read-only page ([`swarmsteer_server`]) shows what the
+//! controller sees.
 
 use std::io::{BufRead, ErrorKind, Write};
+use std::net::SocketAddr;
+use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::Result;
@@ -17,6 +21,7 @@ use swarmsteer_core::control::{Answer, Controller};
 use swarmsteer_core::sim::SimParams;
 use swarmsteer_core::steer::PolicySpec;
 use swarmsteer_core::{FieldSolver, Target};
+use swarmsteer_server::{Server, ServerConfig, WatchHandle, Watched};
 
 use crate::cli::ControlArgs;
 use crate::commands::field::{params, read_map};
@@ -37,33 +42,58 @@ pub fn controller(args: &ControlArgs) -> Result<Controller<2>> {
         position: args.field.target.0,
         radius: args.field.target_radius,
     };
-    let motion = args.motion.motion();
-    let spec = match args.policy.as_deref() {
-        Some(name) => PolicySpec::from_name(name)?,
-        None => PolicySpec::default_for(motion),
-    };
-    let sim = SimParams {
-        speed: args.speed,
-        arrival: args.arrival.arrival(),
-        directions: args.directions,
-        seed: args.seed,
-        motion,
-        ..SimParams::default()
-    };
-    sim.validate()?;
+    let spec = policy_spec(args)?;
+    let sim = sim_params(args)?;
     let budget = (args.budget_ms > 0.0).then(|| Duration::from_secs_f64(args.budget_ms / 1e3));
     Controller::new(solver, target, spec.build::<2>()?, sim, budget)
         .map_err(|e| anyhow::anyhow!("map '{}': {e}", args.map.display()))
 }
 
+/// The policy the flags name.
+fn policy_spec(args: &ControlArgs) -> Result<PolicySpec> {
+    Ok(match args.policy.as_deref() {
+        Some(name) => PolicySpec::from_name(name)?,
+        None => PolicySpec::default_for(args.motion.motion()),
+    })
+}
+
+/// The simulation settings the flags give.
+fn sim_params(args: &ControlArgs) -> Result<SimParams> {
+    let sim = SimParams {
+        speed: args.speed,
+        arrival: args.arrival.arrival(),
+        directions: args.directions,
+        seed: args.seed,
+        motion: args.motion.motion(),
+        ..SimParams::default()
+    };
+    sim.validate()?;
+    Ok(sim)
+}
+
+/// What is told of every answered line: the controller, the positions it was
+/// given, its answer (`--viewer` shows them).
+pub type OnAnswer<'a> = &'a mut dyn FnMut(&Controller<2>, &[[f64; 2]], &Answer<2>);
+
 /// The answer to one line of input.
 pub fn answer(c: &mut Controller<2>, line: &[u8]) -> Result<serde_json::Value> {
+    answer_with(c, line, &mut |_, _, _| {})
+}
+
+/// [`answer`], telling `on_answer` of a line that was answered.
+pub fn answer_with(
+    c: &mut Controller<2>,
+    line: &[u8],
+    on_answer: OnAnswer<'_>,
+) -> Result<serde_json::Value> {
     let text = std::str::from_utf8(line)
         .map_err(|e| anyhow::anyhow!("the line is not valid UTF-8 ({e})"))?;
     if text.trim().is_empty() {
         anyhow::bail!("the line is blank: expected {{\"positions\": [[x, y], ...]}}");
     }
     let req: Request = serde_json::from_str(text)?;
+    let a = c.answer(&req.positions, req.target)?;
+    on_answer(c, &req.positions, &a);
     let Answer {
         step,
         direction: [ux, uy],
@@ -71,7 +101,7 @@ pub fn answer(c: &mut Controller<2>, line: &[u8]) -> Result<serde_json::Value> {
         ignored,
         arrived,
         replanned,
-    } = c.answer(&req.positions, req.target)?;
+    } = a;
     Ok(serde_json::json!({
         "step": step,
         "angle_rad": uy.atan2(ux),
@@ -140,6 +170,17 @@ pub fn serve(
     output: &mut impl Write,
     limit: usize,
 ) -> Result<()> {
+    serve_with(c, input, output, limit, &mut |_, _, _| {})
+}
+
+/// [`serve`], telling `on_answer` of every answered line.
+pub fn serve_with(
+    c: &mut Controller<2>,
+    input: &mut impl BufRead,
+    output: &mut impl Write,
+    limit: usize,
+    on_answer: OnAnswer<'_>,
+) -> Result<()> {
     let mut buf = Vec::new();
     for number in 1.. {
         let v = match read_line(input, &mut buf, limit)? {
@@ -148,7 +189,7 @@ pub fn serve(
                 "line": number,
                 "error": format!("the line is {len} bytes long, more than the limit of {limit} (--max-line-mib)"),
             }),
-            Line::Read => answer(c, &buf).unwrap_or_else(
+            Line::Read => answer_with(c, &buf, on_answer).unwrap_or_else(
                 |e| serde_json::json!({ "line": number, "error": format!("{e:#}") }),
             ),
         };
@@ -161,15 +202,41 @@ pub fn serve(
     Ok(())
 }
 
+/// Start the read-only viewer of `--viewer PORT` (its address goes to stderr:
+/// stdout carries the answers).
+fn viewer(args: &ControlArgs, c: &Controller<2>, port: u16) -> Result<(Server, WatchHandle)> {
+    let name = args
+        .map
+        .file_stem()
+        .map_or_else(|| "map".into(), |s| s.to_string_lossy().into_owned());
+    let watched = Watched::new(
+        name,
+        policy_spec(args)?.name(),
+        sim_params(args)?,
+        Arc::clone(c.field()),
+    );
+    let addr = SocketAddr::from(([127, 0, 0, 1], port));
+    let (server, handle) = Server::start_watch(watched, ServerConfig::new(addr))?;
+    eprintln!("viewer on {}", server.url());
+    Ok((server, handle))
+}
+
 /// Run the loop on stdin/stdout.
 pub fn run(args: &ControlArgs) -> Result<()> {
     let mut c = controller(args)?;
     let limit = usize::try_from(args.max_line_mib << 20).unwrap_or(usize::MAX);
-    serve(
+    let watch = args.viewer.map(|port| viewer(args, &c, port)).transpose()?;
+    let mut on_answer = |c: &Controller<2>, positions: &[[f64; 2]], a: &Answer<2>| {
+        if let Some((_, handle)) = &watch {
+            handle.observe(c.field(), positions, a.direction, a.step);
+        }
+    };
+    serve_with(
         &mut c,
         &mut std::io::stdin().lock(),
         &mut std::io::stdout().lock(),
         limit,
+        &mut on_answer,
     )
 }
 

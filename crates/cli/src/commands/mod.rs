@@ -7,4 +7,5 @@ pub mod demo;
 pub mod field;
 pub mod maps;
 pub mod run;
+pub mod serve;
 pub mod trials;
