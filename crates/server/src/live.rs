@@ -745,6 +745,15 @@ impl Live {
         }
         let changed = free.iter().zip(&self.free).filter(|(a, b)| a != b).count();
         let target = *self.field.target();
+        let w = self.size[0];
+        let centre =
+            [0, 1].map(|k| (target.position[k].round().max(0.0) as usize).min(self.size[k] - 1));
+        if !free[centre[1] * w + centre[0]] {
+            return Err(bad(format!(
+                "the edit would cover the target at ({}, {}) with a wall (move the target first)",
+                target.position[0], target.position[1]
+            )));
+        }
         let grid = Grid2::new(self.size, &free).map_err(core("the edited map"))?;
         target.nodes(&grid).map_err(|e| {
             bad(format!(
@@ -1054,6 +1063,40 @@ mod tests {
             },
         )
         .unwrap()
+    }
+
+    #[test]
+    fn a_live_run_is_the_simulated_run_bit_for_bit() {
+        let mut live = branch(40);
+        live.apply(&Settings {
+            noise: Some(0.4),
+            seed: Some(3),
+            ..Settings::default()
+        })
+        .unwrap();
+        live.reset().unwrap();
+        live.step_n(120).unwrap();
+        let regions = [[360.0, 30.0, 466.0, 80.0], [360.0, 240.0, 466.0, 290.0]];
+        let prepared = builtin(maps::branch(), &regions, 40, 3, 4000).unwrap();
+        let params = SimParams {
+            noise: 0.4,
+            seed: 3,
+            max_steps: 120,
+            ..SimParams::default()
+        };
+        let mut swarm = Swarm::new(&prepared.field, prepared.start).unwrap();
+        let mut policy = prepared.policy.build::<2>().unwrap();
+        let outcome = sim::simulate(
+            &prepared.field,
+            &mut swarm,
+            sim::Driver::Policy(&mut *policy),
+            &params,
+            |_, _, _| {},
+        )
+        .unwrap();
+        let plan: Vec<[f64; 2]> = outcome.steps.iter().map(|s| s.direction).collect();
+        assert_eq!(live.plan(), plan);
+        assert_eq!(live.swarm().positions, swarm.positions);
     }
 
     #[test]
