@@ -442,6 +442,7 @@
 
   let received = 0;
   let lastStep = -1;
+  let lastStatus = 0;
 
   function onFrame(buf) {
     const f = decode(buf);
@@ -459,6 +460,11 @@
       while (reach.reached.length < f.step) reach.reached.push(f.reached);
     }
     lastStep = f.step;
+    const now = performance.now();
+    if (now - lastStatus > 200) {
+      lastStatus = now;
+      updateStatus();
+    }
     $('play').textContent = f.running ? 'Pause' : 'Play';
     $('play').classList.toggle('running', f.running);
     dirty = true;
@@ -595,7 +601,7 @@
     return [x - lo, y - lo, x - lo + b, y - lo + b];
   }
 
-  function addStroke(p) {
+  function addStroke(drag, p) {
     const last = drag.last;
     const b = Number($('brush').value);
     const d = Math.hypot(p[0] - last[0], p[1] - last[1]);
@@ -622,7 +628,7 @@
       drag = { kind: 'spawn', a: p, b: p };
     } else {
       drag = { kind: tool, rects: [], seen: new Set(), last: p };
-      addStroke(p);
+      addStroke(drag, p);
     }
     dirty = true;
   });
@@ -631,7 +637,7 @@
     if (!drag) return;
     const p = toMap(ev.clientX, ev.clientY);
     if (drag.kind === 'spawn') drag.b = p;
-    else if (drag.kind !== 'target') addStroke(p);
+    else if (drag.kind !== 'target') addStroke(drag, p);
     dirty = true;
   });
 
@@ -656,7 +662,7 @@
       const v = await post('/api/spawn', { count, regions: [[x0, y0, x1, y1]] });
       if (v) message(`${v.robots} robots placed`);
     } else {
-      addStroke(p);
+      addStroke(d, p);
       const body = d.kind === 'wall' ? { add: d.rects } : { remove: d.rects };
       const v = await post('/api/walls', body);
       if (v) {

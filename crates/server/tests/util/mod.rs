@@ -3,6 +3,8 @@
 
 #![allow(dead_code)]
 
+pub mod webdriver;
+
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::time::{Duration, Instant};
@@ -58,8 +60,44 @@ pub fn request(addr: SocketAddr, method: &str, path: &str, body: Option<&[u8]>) 
         // A server refusing a large body may close before reading all of it.
         let _ = s.write_all(b);
     }
+    read_reply(&mut s)
+}
+
+/// Read one response: the head, then the body by its `Content-Length`, chunk by
+/// chunk, or to the end of the stream (a server need not close the connection
+/// after its answer).
+fn read_reply(s: &mut TcpStream) -> Reply {
     let mut raw = Vec::new();
-    let _ = s.read_to_end(&mut raw);
+    let mut buf = [0u8; 65536];
+    let complete = |raw: &[u8]| -> bool {
+        let Some(end) = raw.windows(4).position(|w| w == b"\r\n\r\n") else {
+            return false;
+        };
+        let head = String::from_utf8_lossy(&raw[..end]).to_ascii_lowercase();
+        let body = &raw[end + 4..];
+        if let Some(len) = head
+            .lines()
+            .find_map(|l| l.strip_prefix("content-length:"))
+            .and_then(|v| v.trim().parse::<usize>().ok())
+        {
+            return body.len() >= len;
+        }
+        if head.contains("transfer-encoding: chunked") {
+            return body.ends_with(b"0\r\n\r\n");
+        }
+        false
+    };
+    loop {
+        match s.read(&mut buf) {
+            Ok(0) | Err(_) => break,
+            Ok(n) => {
+                raw.extend_from_slice(&buf[..n]);
+                if complete(&raw) {
+                    break;
+                }
+            }
+        }
+    }
     parse_reply(&raw)
 }
 
@@ -79,16 +117,11 @@ pub fn request_large(addr: SocketAddr, path: &str, body: Vec<u8>) -> Option<Repl
         let _ = writer.write_all(&body);
     });
     let mut reader = s;
-    let mut raw = Vec::new();
-    let mut buf = [0u8; 8192];
-    loop {
-        match reader.read(&mut buf) {
-            Ok(0) | Err(_) => break,
-            Ok(n) => raw.extend_from_slice(&buf[..n]),
-        }
-    }
+    let mut first = [0u8; 1];
+    let got = matches!(reader.peek(&mut first), Ok(1));
+    let reply = got.then(|| read_reply(&mut reader));
     let _ = t.join();
-    (!raw.is_empty()).then(|| parse_reply(&raw))
+    reply
 }
 
 pub fn get(addr: SocketAddr, path: &str) -> Reply {
@@ -131,6 +164,13 @@ fn parse_reply(raw: &[u8]) -> Reply {
         .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
         .collect();
     let mut body = raw[end + 4..].to_vec();
+    if let Some(len) = headers
+        .iter()
+        .find(|(k, _)| k.eq_ignore_ascii_case("content-length"))
+        .and_then(|(_, v)| v.parse::<usize>().ok())
+    {
+        body.truncate(len);
+    }
     let chunked = headers.iter().any(|(k, v)| {
         k.eq_ignore_ascii_case("transfer-encoding") && v.eq_ignore_ascii_case("chunked")
     });
