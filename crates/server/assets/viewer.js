@@ -69,6 +69,11 @@
     return v;
   }
 
+  // A request that failed (the server stopped, say): shown, not thrown.
+  function report(e) {
+    message(String(e), true);
+  }
+
   async function getJson(path) {
     const r = await fetch(path);
     if (!r.ok) throw new Error(`${path}: ${r.status}`);
@@ -104,7 +109,7 @@
     } finally {
       loadingField = false;
     }
-    if (frame && field && frame.fieldVersion !== field.version) loadField();
+    if (frame && field && frame.fieldVersion !== field.version) loadField().catch(report);
   }
 
   // The map at one pixel per map pixel: with φ as colour, and without.
@@ -452,10 +457,10 @@
     viewer.frames++;
     received++;
     viewer.step = f.step;
-    if (!field || field.version !== f.fieldVersion) loadField();
-    if (!state || state.state_version !== f.stateVersion) refreshState();
+    if (!field || field.version !== f.fieldVersion) loadField().catch(report);
+    if (!state || state.state_version !== f.stateVersion) refreshState().catch(report);
     if (f.step < lastStep || !previous) {
-      loadReach();
+      loadReach().catch(report);
     } else {
       while (reach.reached.length < f.step) reach.reached.push(f.reached);
     }
@@ -506,7 +511,7 @@
     } finally {
       refreshing = false;
     }
-    if (frame && state.state_version !== frame.stateVersion) refreshState();
+    if (frame && state && state.state_version !== frame.stateVersion) refreshState().catch(report);
   }
 
   async function loadReach() {
@@ -686,7 +691,7 @@
     drawReach();
   }, 100);
   hint();
-  refreshState().then(hint);
+  refreshState().then(hint, report);
   connect();
   requestAnimationFrame(draw);
 })();

@@ -48,6 +48,10 @@ pub const MAX_STEPS_PER_REQUEST: usize = 10_000;
 /// Fastest simulation speed, steps per second.
 pub const MAX_STEPS_PER_S: f64 = 10_000.0;
 
+/// Largest robot displacement per step, and largest Brownian σ, a live run
+/// accepts, pixels.
+pub const MAX_SPEED_PX: f64 = 50.0;
+
 /// Points of the reach curve sent to the page at most.
 const REACH_POINTS: usize = 4000;
 
@@ -594,6 +598,13 @@ impl Live {
             sim.arrival = v;
         }
         sim.validate().map_err(core("settings"))?;
+        for (name, v) in [("speed", sim.speed), ("noise", sim.noise)] {
+            if v > MAX_SPEED_PX {
+                return Err(bad(format!(
+                    "{name} must be at most {MAX_SPEED_PX} px per step in a live run, found {v}"
+                )));
+            }
+        }
         let steps_per_s = s.steps_per_s.unwrap_or(self.steps_per_s);
         if !(steps_per_s.is_finite() && steps_per_s > 0.0 && steps_per_s <= MAX_STEPS_PER_S) {
             return Err(bad(format!(
@@ -1225,6 +1236,14 @@ mod tests {
             })
             .is_err()
         );
+        let e = live
+            .apply(&Settings {
+                motion: Some(Motion::Slide),
+                speed: Some(1e300),
+                ..Settings::default()
+            })
+            .unwrap_err();
+        assert!(e.to_string().contains("at most 50"), "{e}");
         live.respawn(Some(500), Some(vec![[360.0, 30.0, 466.0, 80.0]]), Some(9))
             .unwrap();
         assert_eq!(live.swarm().positions.len(), 500);
