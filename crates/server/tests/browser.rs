@@ -312,3 +312,43 @@ fn a_screenshot_of_a_swarm_on_the_obstacles_map() {
     drop(driver);
     server.stop();
 }
+
+#[test]
+fn ten_thousand_robots_in_the_page() {
+    let Some((chromedriver, chromium)) = tools() else {
+        println!("skipping the browser frame rate: chromium and chromedriver not found");
+        return;
+    };
+    let server = start(branch(10_000));
+    let a = server.local_addr();
+    let driver = Driver::start(&chromedriver, &chromium);
+    let s = driver.session(1280, 800, 1.0);
+    s.goto(&server.url());
+    s.wait_for("the page to load", LOADED, Duration::from_secs(60));
+    post_ok(a, "/api/control", r#"{"action": "play"}"#);
+    std::thread::sleep(Duration::from_secs(2));
+    let count = |what: &str| {
+        s.eval(&format!("return viewer.{what};"), json!([]))
+            .as_f64()
+            .unwrap()
+    };
+    let (received0, drawn0) = (count("frames"), count("drawn"));
+    let t0 = Instant::now();
+    std::thread::sleep(Duration::from_secs(3));
+    let secs = t0.elapsed().as_secs_f64();
+    let received = (count("frames") - received0) / secs;
+    let drawn = (count("drawn") - drawn0) / secs;
+    println!("10000 robots in the page: {received:.1} frames/s received, {drawn:.1} drawn");
+    assert_eq!(count("robotsDrawn"), 10_000.0);
+    // Headless Chromium paints without a display; an unoptimised server build on a
+    // loaded machine gets slack.
+    let need = if cfg!(debug_assertions) { 10.0 } else { 30.0 };
+    assert!(
+        received >= need && drawn >= need,
+        "{received:.1} / {drawn:.1} frames/s"
+    );
+    assert_no_errors(&s);
+    drop(s);
+    drop(driver);
+    server.stop();
+}
