@@ -3,7 +3,7 @@
 //!
 //! A [`Live`] holds the prepared map (the [`FieldSolver`] with its multigrid
 //! hierarchy), the current [`Field`], the swarm and the policy. Its steps are those of
-//! [`sim::simulate`](swarmsteer_core::sim::simulate) ([`sim::start`] once, then
+//! [`sim::simulate`] ([`sim::start`] once, then
 //! [`sim::decide`] and [`sim::advance`] per step), so a stepped run with a seed is the
 //! simulated run, bit for bit. What changes while it runs:
 //!
