@@ -14,7 +14,7 @@
 //! cores but one, which is left to answering. A new target is solved on the same thread; until its field is ready the
 //! answer is to hold (zero), never a direction of the old field.
 //!
-//! The controller also predicts, with the simulation's own [`Rollout`], where its
+//! The controller also predicts, with the simulation's own [`Rollout`](crate::motion::Rollout), where its
 //! answer should take every robot. When the next observation is elsewhere (the mean
 //! distance from the prediction exceeds half a step plus 1.5 σ of the noise, or the
 //! number of robots changed), the policy is told to [`replan`](Policy::replan) rather

@@ -523,6 +523,23 @@ fn count_reached<const D: usize>(field: &Field<D>, swarm: &Swarm<D>, arrival: Ar
     }
 }
 
+/// The common direction `policy` chooses at `step` for `swarm` (the robots taking
+/// part, their features and speed factors, the previous non-zero direction), as the
+/// actuator can produce it: one step of [`simulate`] before the robots move.
+pub fn decide<const D: usize>(
+    field: &Field<D>,
+    swarm: &Swarm<D>,
+    policy: &mut dyn Policy<D>,
+    step: usize,
+    previous: Option<[f64; D]>,
+    params: &SimParams,
+) -> [f64; D] {
+    let allowed: Vec<[f64; D]> = params.allowed();
+    let agents = agents(field, swarm, params.sampling);
+    let ctx = params.context(field, &agents, step, previous, &allowed, &swarm.speed);
+    snap(policy.direction(&ctx), &allowed)
+}
+
 /// Run a simulation until every agent has arrived (under `absorb`), the plan ends,
 /// or `max_steps`. `observe` is called after every step with the step number, the
 /// swarm and the direction applied.
@@ -538,7 +555,6 @@ pub fn simulate<const D: usize>(
 ) -> Result<RunOutcome<D>, CoreError> {
     params.validate()?;
     let t0 = Instant::now();
-    let allowed: Vec<[f64; D]> = params.allowed();
     swarm.start(field, params);
     let agents_total = swarm.agents();
     let bound = lower_bound(field, swarm, params);
@@ -556,11 +572,7 @@ pub fn simulate<const D: usize>(
         let t_step = Instant::now();
         let u = match &mut driver {
             Driver::Plan(plan) => plan[step],
-            Driver::Policy(policy) => {
-                let agents = agents(field, swarm, params.sampling);
-                let ctx = params.context(field, &agents, step, previous, &allowed, &swarm.speed);
-                snap(policy.direction(&ctx), &allowed)
-            }
+            Driver::Policy(policy) => decide(field, swarm, &mut **policy, step, previous, params),
         };
         let reached = advance(field, swarm, u, step, params);
         worst_step_s = worst_step_s.max(t_step.elapsed().as_secs_f64());
