@@ -1,18 +1,5 @@
-//! An episode: a swarm moved one common direction at a time by an outside agent (a
-//! learning loop, a person at a viewer), with the measures of its progress.
-//!
-//! The step is the simulation's own ([`advance`]), started as every run starts
-//! ([`Swarm::start`]). After each step the episode measures, over the robots taking
-//! part (connected to the target), the sum `S` and the maximum `M` of their remaining
-//! intrinsic distances (0 for an absorbed robot; a stuck robot keeps its distance),
-//! and the fraction inside the target. Its reward is the drop of both, normalised by
-//! their values `S₀`, `M₀` at the start (at least one pixel), minus a time penalty:
-//!
-//! `reward = (S_prev − S) / S₀ + (M_prev − M) / M₀ − time_penalty`
-//!
-//! so an episode that gathers every robot earns about 2 minus the penalties, whatever
-//! the map's size. It is done when every robot has arrived (absorb; robots stuck for
-//! good count as done) or every robot is inside the target at once (continue).
+//! An episode: a swarm moved one common direction at a time from outside (see
+//! [`Episode`]).
 
 use std::sync::Arc;
 
@@ -26,7 +13,7 @@ use crate::steer::snap;
 pub struct Progress {
     /// Steps taken.
     pub steps: usize,
-    /// The reward of the last step (0 at the start); see the [module docs](self).
+    /// The reward of the last step (0 at the start); see [`Episode`].
     pub reward: f64,
     /// Fraction of the robots taking part that are inside the target now.
     pub in_target: f64,
@@ -34,11 +21,25 @@ pub struct Progress {
     pub sum_remaining: f64,
     /// `M`: the largest remaining intrinsic distance, pixels.
     pub max_remaining: f64,
-    /// Whether the swarm has gathered (see the [module docs](self)).
+    /// Whether the swarm has gathered (see [`Episode`]).
     pub done: bool,
 }
 
-/// A swarm on a field, stepped from outside.
+/// An episode: a swarm moved one common direction at a time by an outside agent (a
+/// learning loop, a person at a viewer), with the measures of its progress.
+///
+/// The step is the simulation's own ([`advance`]), started as every run starts
+/// ([`Swarm::start`]). After each step the episode measures, over the robots taking
+/// part (connected to the target), the sum `S` and the maximum `M` of their remaining
+/// intrinsic distances (0 for an absorbed robot; a stuck robot keeps its distance),
+/// and the fraction inside the target. Its reward is the drop of both, normalised by
+/// their values `S₀`, `M₀` at the start (at least one pixel), minus a time penalty:
+///
+/// `reward = (S_prev − S) / S₀ + (M_prev − M) / M₀ − time_penalty`
+///
+/// so an episode that gathers every robot earns about 2 minus the penalties, whatever
+/// the map's size. It is done when every robot has arrived (absorb; robots stuck for
+/// good count as done) or every robot is inside the target at once (continue).
 #[derive(Debug, Clone)]
 pub struct Episode<const D: usize> {
     field: Arc<Field<D>>,
