@@ -401,6 +401,10 @@ pub struct GatherRow {
     pub lower_bound: usize,
     /// Their ratio.
     pub ratio: Option<f64>,
+    /// The pair bound (grid motion, maps small enough for its table): the largest
+    /// number of steps any two robots need to be inside the target at once, exact
+    /// (see `swarmsteer_core::motion::cells::PairSteps`); null when not computed.
+    pub pair_bound: Option<usize>,
     /// Wall-clock milliseconds per step (every re-plan included).
     pub per_step_ms: f64,
     /// The slowest step, ms.
@@ -460,6 +464,17 @@ pub fn gather(name: &str, policy: &str, setting: &GatherSetting) -> anyhow::Resu
     let free = map.canvas.free_count();
     let solver = FieldSolver::new(map.canvas.into_grid(), FieldParams::default())?;
     let field = solver.solve(&target)?;
+    let pair_bound = match setting.motion {
+        Motion::Grid => {
+            // Once per map and start: the table takes seconds on the larger maps.
+            let key = (name.to_string(), setting.robots, setting.tips);
+            let mut known = PAIR_BOUNDS.lock().unwrap_or_else(|e| e.into_inner());
+            *known
+                .entry(key)
+                .or_insert_with(|| pair_bound(&field, &start))
+        }
+        Motion::Slide => None,
+    };
     let mut p = PolicySpec::from_name(policy)?.build::<2>()?;
     let mut swarm = Swarm::new(&field, start)?;
     let params = SimParams {
@@ -492,16 +507,36 @@ pub fn gather(name: &str, policy: &str, setting: &GatherSetting) -> anyhow::Resu
         reached: out.in_target_final.max(out.reached) as f64 / out.agents.max(1) as f64,
         lower_bound: out.lower_bound,
         ratio: all.map(|s| s as f64 / out.lower_bound.max(1) as f64),
+        pair_bound,
         per_step_ms: 1000.0 * out.wall_time_s / out.steps.len().max(1) as f64,
         worst_step_ms: 1000.0 * out.worst_step_s,
     })
+}
+
+/// Pair bounds already computed, by map, robots and start.
+static PAIR_BOUNDS: std::sync::Mutex<
+    std::collections::BTreeMap<(String, usize, bool), Option<usize>>,
+> = std::sync::Mutex::new(std::collections::BTreeMap::new());
+
+/// Largest table of pair counts the benchmark builds (bytes).
+const PAIR_TABLE_BYTES: usize = 1 << 30;
+
+/// The pair bound of robots at `start` under 8-direction grid motion, when its table
+/// fits in [`PAIR_TABLE_BYTES`].
+fn pair_bound(field: &swarmsteer_core::Field<2>, start: &[[f64; 2]]) -> Option<usize> {
+    use swarmsteer_core::motion::cells::{CellWorld, PairSteps};
+    let world = CellWorld::new(field, &swarmsteer_core::steer::evenly_spaced(8));
+    let pairs = PairSteps::new(&world, PAIR_TABLE_BYTES)?;
+    pairs
+        .bound(&world.occupied(start.iter().copied()))
+        .map(|b| b as usize)
 }
 
 /// One row as a Markdown table line.
 pub fn gather_line(r: &GatherRow) -> String {
     let opt = |v: Option<usize>| v.map_or("never".to_string(), |s| s.to_string());
     format!(
-        "| {} | {} | {} | {} | {} | {} | {} | {} | {:.1} % | {} | {} | {:.2} | {:.1} |",
+        "| {} | {} | {} | {} | {} | {} | {} | {} | {:.1} % | {} | {} | {} | {:.2} | {:.1} |",
         r.map,
         r.free,
         r.robots,
@@ -513,6 +548,7 @@ pub fn gather_line(r: &GatherRow) -> String {
         100.0 * r.reached,
         r.lower_bound,
         r.ratio.map_or("–".to_string(), |x| format!("{x:.2}×")),
+        r.pair_bound.map_or("–".to_string(), |b| b.to_string()),
         r.per_step_ms,
         r.worst_step_ms
     )
@@ -521,7 +557,7 @@ pub fn gather_line(r: &GatherRow) -> String {
 /// The gathering rows as a Markdown table.
 pub fn gather_table(rows: &[GatherRow]) -> String {
     let mut s = String::from(
-        "| map | free px | robots | motion | start | noise | policy | steps to all in target | in target | lower bound | ratio | ms/step | worst step ms |\n|---|---:|---:|---|---|---:|---|---:|---:|---:|---:|---:|---:|\n",
+        "| map | free px | robots | motion | start | noise | policy | steps to all in target | in target | lower bound | ratio | pair bound | ms/step | worst step ms |\n|---|---:|---:|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in rows {
         s.push_str(&gather_line(r));

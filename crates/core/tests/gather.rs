@@ -1,10 +1,10 @@
 //! Grid-world physics, planners against the simulation, and the gathering policies.
 
 use swarmsteer_core::maps;
-use swarmsteer_core::motion::cells::CellWorld;
+use swarmsteer_core::motion::cells::{CellWorld, PairSteps};
 use swarmsteer_core::motion::{Motion, Response, RobotModel};
 use swarmsteer_core::sim::{Arrival, Driver, SimParams, Swarm, advance, simulate};
-use swarmsteer_core::steer::{PolicySpec, evenly_spaced};
+use swarmsteer_core::steer::{Gather, GatherParams, Policy, PolicySpec, evenly_spaced};
 use swarmsteer_core::{Field, FieldParams, FieldSolver, Grid2, Pde, Target};
 
 /// A field on a map drawn as rows of '.' (free) and '#' (wall).
@@ -197,11 +197,19 @@ fn planners_predict_the_simulated_slide_motion_with_the_robot_model() {
 
 fn gathered(field: &Field<2>, start: &[[f64; 2]], policy: &str) -> (Option<usize>, usize) {
     let mut p = PolicySpec::from_name(policy).unwrap().build::<2>().unwrap();
+    gathered_by(field, start, p.as_mut())
+}
+
+fn gathered_by(
+    field: &Field<2>,
+    start: &[[f64; 2]],
+    p: &mut dyn Policy<2>,
+) -> (Option<usize>, usize) {
     let mut swarm = Swarm::new(field, start.to_vec()).unwrap();
     let out = simulate(
         field,
         &mut swarm,
-        Driver::Policy(p.as_mut()),
+        Driver::Policy(p),
         &grid_params(20_000),
         |_, _, _| {},
     )
@@ -236,4 +244,29 @@ fn gathering_is_deterministic() {
         gathered(&field, &start, "gather"),
         gathered(&field, &start, "gather")
     );
+}
+
+#[test]
+fn no_gathering_beats_the_pair_bound_and_the_pair_table_is_optional() {
+    let (field, start) = vessel(64);
+    let world = CellWorld::new(&field, &evenly_spaced(8));
+    let pairs = PairSteps::new(&world, 1 << 26).expect("a small map fits");
+    let pair_bound = pairs
+        .bound(&world.occupied(start.iter().copied()))
+        .expect("every pair can be gathered") as usize;
+    let with_pairs = gathered(&field, &start, "gather");
+    assert!(
+        pair_bound >= with_pairs.1,
+        "the pair bound is the stronger one"
+    );
+    let mut single = Gather::<2>::new(GatherParams {
+        pair_table_mb: 0,
+        ..GatherParams::default()
+    })
+    .unwrap();
+    let without = gathered_by(&field, &start, &mut single);
+    for (steps, how) in [(with_pairs.0, "with"), (without.0, "without")] {
+        let steps = steps.unwrap_or_else(|| panic!("gather {how} pairs did not gather"));
+        assert!(steps >= pair_bound, "{how} pairs: {steps} < {pair_bound}");
+    }
 }

@@ -16,6 +16,10 @@ use crate::layout::Layout;
 
 use super::grid::lattice_step;
 
+mod pairs;
+
+pub use pairs::PairSteps;
+
 /// "No cell" / "unreachable" marker.
 pub const NONE: u32 = u32::MAX;
 
@@ -331,6 +335,62 @@ mod tests {
         assert_eq!(w.lower_bound(&occ), 3);
         assert!(!w.all_in(&occ));
         assert!(w.all_in(&w.occupied([[0.0, 0.0]])));
+    }
+
+    /// Shortest sequence leaving robots on `a` and `b` in the target, by a forward
+    /// breadth-first search over pairs (the reference for the backward table).
+    fn pair_forward(w: &CellWorld<2>, a: u32, b: u32) -> Option<u32> {
+        let mut seen = std::collections::HashSet::from([(a, b)]);
+        let mut queue = VecDeque::from([((a, b), 0u32)]);
+        while let Some(((x, y), d)) = queue.pop_front() {
+            if w.in_target(x) && w.in_target(y) {
+                return Some(d);
+            }
+            for m in 0..w.moves() {
+                let n = (w.next(x, m), w.next(y, m));
+                if seen.insert(n) {
+                    queue.push_back((n, d + 1));
+                }
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn the_pair_bound_counts_the_moves_two_robots_share() {
+        // A one-row corridor, target in the middle: robots at both ends must first be
+        // pressed together at one end (12 moves), then walked 6 cells home.
+        let w = world(&["............."], [6.0, 0.0], 0.0);
+        let pairs = PairSteps::new(&w, 1 << 20).unwrap();
+        let (l, r) = (
+            w.cell_at([0.0, 0.0]).unwrap(),
+            w.cell_at([12.0, 0.0]).unwrap(),
+        );
+        assert_eq!(pairs.get(l, r), Some(18));
+        let occ = w.occupied([[0.0, 0.0], [12.0, 0.0], [5.0, 0.0]]);
+        assert_eq!(w.lower_bound(&occ), 6);
+        assert_eq!(pairs.bound(&occ), Some(18));
+        // A cell with itself is the single robot's count.
+        for c in 0..w.cells() as u32 {
+            assert_eq!(pairs.get(c, c), Some(w.to_target(c)));
+        }
+        assert!(PairSteps::new(&w, 10).is_none(), "a size limit is kept");
+    }
+
+    #[test]
+    fn the_pair_table_equals_a_forward_search_for_every_pair() {
+        let w = world(
+            &["..#.....", "..#..#..", ".....#..", "###.##..", "........"],
+            [7.0, 4.0],
+            1.0,
+        );
+        let pairs = PairSteps::new(&w, 1 << 20).unwrap();
+        for a in 0..w.cells() as u32 {
+            for b in 0..w.cells() as u32 {
+                assert_eq!(pairs.get(a, b), pair_forward(&w, a, b), "cells {a}, {b}");
+                assert!(pairs.get(a, b).unwrap() >= w.to_target(a).max(w.to_target(b)));
+            }
+        }
     }
 
     #[test]

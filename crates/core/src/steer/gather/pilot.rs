@@ -12,8 +12,13 @@
 //! worse than its rollouts.
 //!
 //! The rollouts are escort-the-farthest (move the occupied cell farthest from the
-//! target along its shortest path until it is in the target, then the next farthest);
-//! escorts can cycle under `continue` arrival, so when the first one does not end
+//! target along its shortest path until it is in the target, then the next farthest).
+//! When the map is small enough for the pair table ([`PairSteps`]: the exact step
+//! count for every two cells to be in the target at once), they escort *pairs*: the
+//! farthest cell and the occupied cell hardest to gather with it walk in together
+//! along a shortest sequence for the two, which stops bringing one home from pushing
+//! its partner out; the candidates then also include such pair escorts.
+//! Escorts can cycle under `continue` arrival, so when the first one does not end
 //! within 32 times the lower bound the first sequence is DSP's, which always ends. Merged robots
 //! are one cell, identical states are scored once, and rollouts are cut at the
 //! length to beat. A search that finds nothing shorter is followed by a pause of up
@@ -27,7 +32,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::CoreError;
-use crate::motion::cells::{CellWorld, Occupied};
+use crate::motion::cells::{CellWorld, Occupied, PairSteps};
 use crate::steer::{Policy, StepContext};
 
 use super::dsp::DspDecider;
@@ -54,6 +59,11 @@ pub struct GatherParams {
     /// sequence is followed meanwhile, so pausing costs only chances, not
     /// completeness.
     pub pause_limit: usize,
+    /// Largest pair table ([`PairSteps`]) built, MB: with one, the rollouts escort
+    /// pairs of cells instead of single cells and the candidates include pair
+    /// escorts (0: never). 256 MB holds maps of up to about 16,000 free cells; the
+    /// table is built once per map and target (seconds at that size).
+    pub pair_table_mb: usize,
 }
 
 impl Default for GatherParams {
@@ -65,6 +75,7 @@ impl Default for GatherParams {
             escort_lengths: vec![8, 32],
             commit_divisor: 4,
             pause_limit: 4,
+            pair_table_mb: 256,
         }
     }
 }
@@ -133,11 +144,29 @@ impl Stamps {
     }
 }
 
+/// The occupied cell whose pair count with `far` is largest (the lowest index on
+/// ties), with that count; `None` when some pair with `far` can never be gathered.
+fn worst_partner(pairs: &PairSteps, cells: &[u32], far: u32) -> Option<(u32, u32)> {
+    let mut worst = (0, far);
+    for &c in cells {
+        let s = pairs.get(far, c)?;
+        if s > worst.0 || (s == worst.0 && c < worst.1) {
+            worst = (s, c);
+        }
+    }
+    Some(worst)
+}
+
 /// The escort rollout ([`Escort`]) from the cells `start`, made fast: the cells are
 /// kept unsorted and without duplicates, and the leader is not looked up (a leader's
 /// cell stays occupied: robots never vanish). The moves, or `None` beyond `cap`.
+///
+/// With a pair table the rollout escorts *pairs*: the farthest cell and the occupied
+/// cell that is hardest to gather with it are walked into the target together along
+/// a shortest sequence for the two ([`PairSteps`]), then the next such pair.
 fn escort_rollout<const D: usize>(
     world: &CellWorld<D>,
+    pairs: Option<&PairSteps>,
     start: &[u32],
     cap: usize,
     stamps: &mut Stamps,
@@ -147,6 +176,7 @@ fn escort_rollout<const D: usize>(
     let mut next = Vec::with_capacity(cells.len());
     let mut moves = Vec::new();
     let mut leader: Option<u32> = None;
+    let mut leaders: Option<(u32, u32)> = None;
     loop {
         // The farthest cell (the lowest index on ties), as the decider picks it.
         let mut far: Option<(u32, u32)> = None;
@@ -167,9 +197,31 @@ fn escort_rollout<const D: usize>(
         if moves.len() % 256 == 255 && deadline.is_some_and(|d| Instant::now() >= d) {
             return None;
         }
-        let l = leader.filter(|&l| !world.in_target(l)).unwrap_or(far);
-        let m = walk_home(world, l)?;
-        leader = Some(world.next(l, m));
+        let m = match pairs {
+            None => {
+                let l = leader.filter(|&l| !world.in_target(l)).unwrap_or(far);
+                let m = walk_home(world, l)?;
+                leader = Some(world.next(l, m));
+                m
+            }
+            Some(p) => {
+                let both_in = |(a, b): (u32, u32)| world.in_target(a) && world.in_target(b);
+                let ((a, b), left) = match leaders.filter(|&l| !both_in(l)) {
+                    Some((a, b)) => ((a, b), p.get(a, b)?),
+                    None => {
+                        let (s, partner) = worst_partner(p, &cells, far)?;
+                        ((far, partner), s)
+                    }
+                };
+                if moves.len() + left as usize > cap {
+                    return None;
+                }
+                let m = (0..world.moves())
+                    .find(|&m| p.get(world.next(a, m), world.next(b, m)) == Some(left - 1))?;
+                leaders = Some((world.next(a, m), world.next(b, m)));
+                m
+            }
+        };
         moves.push(m as u8);
         stamps.clear();
         next.clear();
@@ -196,6 +248,8 @@ pub struct Gather<const D: usize> {
     committed: usize,
     /// Searches in a row that found nothing shorter.
     failures: u32,
+    /// The pair table of the current world, when it fits in `pair_table_mb`.
+    pairs: Option<PairSteps>,
 }
 
 impl<const D: usize> Gather<D> {
@@ -232,6 +286,7 @@ impl<const D: usize> Gather<D> {
             last: None,
             committed: 0,
             failures: 0,
+            pairs: None,
         })
     }
 }
@@ -272,6 +327,7 @@ fn walk_prefixes<const D: usize>(
 /// The candidate prefixes from `occ`, each state once (the shortest prefix to it).
 fn prefixes<const D: usize>(
     world: &CellWorld<D>,
+    pairs: Option<&PairSteps>,
     occ: &Occupied,
     params: &GatherParams,
 ) -> Vec<Prefix> {
@@ -314,6 +370,30 @@ fn prefixes<const D: usize>(
             &mut seen,
             &mut out,
         );
+    }
+    // With a pair table: escorts of the farthest cells with their hardest partners.
+    if let Some(p) = pairs {
+        for &lead in far.iter().take(params.leaders) {
+            let Some((_, mut partner)) = worst_partner(p, &occ.cells, lead) else {
+                continue;
+            };
+            let together = |a: u32| {
+                let left = p.get(a, partner).filter(|&s| s > 0)?;
+                let m = (0..world.moves())
+                    .find(|&m| p.get(world.next(a, m), world.next(partner, m)) == Some(left - 1))?;
+                partner = world.next(partner, m);
+                Some(m)
+            };
+            walk_prefixes(
+                world,
+                occ,
+                lead,
+                &params.escort_lengths,
+                together,
+                &mut seen,
+                &mut out,
+            );
+        }
     }
     // Merges: each of the farthest cells moved towards the occupied cell nearest to
     // it (along the shortest path to where that cell is now).
@@ -369,12 +449,12 @@ fn prefixes<const D: usize>(
 impl<const D: usize> Gather<D> {
     /// A complete sequence from `occ`: the escort rollout, or DSP (which always ends)
     /// when the escort does not end within 32 times the lower bound.
-    fn initial(world: &CellWorld<D>, occ: &Occupied) -> VecDeque<u8> {
+    fn initial(world: &CellWorld<D>, pairs: Option<&PairSteps>, occ: &Occupied) -> VecDeque<u8> {
         // Under `continue` arrival escorts can cycle (bringing one cell home pushes
         // another out): give up on them well before DSP, which always ends.
         let cap = 32 * world.lower_bound(occ) as usize + 64;
         let mut stamps = Stamps::new(world.cells());
-        if let Some(e) = escort_rollout(world, &occ.cells, cap, &mut stamps, None) {
+        if let Some(e) = escort_rollout(world, pairs, &occ.cells, cap, &mut stamps, None) {
             return e.into();
         }
         roll_out(
@@ -391,7 +471,8 @@ impl<const D: usize> Gather<D> {
     /// candidates not scored by `deadline` are left out.
     fn improve(&mut self, world: &CellWorld<D>, occ: &Occupied, deadline: Option<Instant>) {
         let best = self.kept.len();
-        let cands = prefixes(world, occ, &self.params);
+        let pairs = self.pairs.as_ref();
+        let cands = prefixes(world, pairs, occ, &self.params);
         let totals: Vec<Option<(Vec<u8>, usize)>> = cands
             .par_iter()
             .map_init(
@@ -401,8 +482,14 @@ impl<const D: usize> Gather<D> {
                     if used >= best || deadline.is_some_and(|d| Instant::now() >= d) {
                         return None;
                     }
-                    let rest =
-                        escort_rollout(world, &c.state.cells, best - used - 1, stamps, deadline)?;
+                    let rest = escort_rollout(
+                        world,
+                        pairs,
+                        &c.state.cells,
+                        best - used - 1,
+                        stamps,
+                        deadline,
+                    )?;
                     let mut all = c.moves.clone();
                     all.extend(rest);
                     Some((all, used))
@@ -451,8 +538,11 @@ impl<const D: usize> Policy<D> for Gather<D> {
                     self.predicted = Some(occ.clone());
                 }
             }
+            if fresh {
+                self.pairs = PairSteps::new(world, self.params.pair_table_mb << 20);
+            }
             if fresh || self.kept.is_empty() || self.predicted.as_ref() != Some(&occ) {
-                self.kept = Self::initial(world, &occ);
+                self.kept = Self::initial(world, self.pairs.as_ref(), &occ);
                 self.committed = 0;
                 self.failures = 0;
             }
