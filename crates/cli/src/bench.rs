@@ -197,6 +197,11 @@ pub struct StepRow {
     pub step_ms: f64,
     /// Median milliseconds to answer one controller request (features + policy).
     pub decide_ms: f64,
+    /// Mean milliseconds per step over every step timed, re-plans included (what
+    /// `per_step_ms` of `swarmsteer run` reports).
+    pub mean_step_ms: f64,
+    /// The slowest step, milliseconds.
+    pub worst_step_ms: f64,
 }
 
 /// Time simulation steps on the `size`² benchmark map for each robot count.
@@ -206,7 +211,7 @@ pub fn steps(
     policies: &[&'static str],
     repeats: usize,
 ) -> anyhow::Result<Vec<StepRow>> {
-    use swarmsteer_core::sim::{SimParams, Swarm, advance, agents};
+    use swarmsteer_core::sim::{SimParams, Swarm, advance, decide};
     use swarmsteer_core::steer::PolicySpec;
     let map = bench_map(size);
     let solver = FieldSolver::new(map.canvas.clone().into_grid(), FieldParams::default())?;
@@ -234,9 +239,7 @@ pub fn steps(
             let mut previous = None;
             for step in 0..repeats.max(3) {
                 let t = Instant::now();
-                let a = agents(&field, &swarm, params.sampling);
-                let ctx = params.context(&field, &a, step, previous, &[], &[]);
-                let u = policy.direction(&ctx);
+                let u = decide(&field, &swarm, &mut *policy, step, previous, &params);
                 decide_t.push(t.elapsed().as_secs_f64());
                 advance(&field, &mut swarm, u, step, &params);
                 step_t.push(t.elapsed().as_secs_f64());
@@ -246,12 +249,16 @@ pub fn steps(
                 v.sort_by(f64::total_cmp);
                 1000.0 * v[v.len() / 2]
             };
+            let mean_step_ms = 1000.0 * step_t.iter().sum::<f64>() / step_t.len() as f64;
+            let worst_step_ms = 1000.0 * step_t.iter().copied().fold(0.0, f64::max);
             rows.push(StepRow {
                 size,
                 robots: n,
                 policy: name,
                 step_ms: median(&mut step_t),
                 decide_ms: median(&mut decide_t),
+                mean_step_ms,
+                worst_step_ms,
             });
         }
     }
@@ -261,12 +268,12 @@ pub fn steps(
 /// The step rows as a Markdown table.
 pub fn step_table(rows: &[StepRow]) -> String {
     let mut out = String::from(
-        "| grid | robots | policy | ms per step | ms per decision |\n|---|---:|---|---:|---:|\n",
+        "| grid | robots | policy | ms per step | ms per decision | mean ms per step | worst step ms |\n|---|---:|---|---:|---:|---:|---:|\n",
     );
     for r in rows {
         out += &format!(
-            "| {}² | {} | {} | {:.3} | {:.3} |\n",
-            r.size, r.robots, r.policy, r.step_ms, r.decide_ms
+            "| {}² | {} | {} | {:.3} | {:.3} | {:.3} | {:.1} |\n",
+            r.size, r.robots, r.policy, r.step_ms, r.decide_ms, r.mean_step_ms, r.worst_step_ms
         );
     }
     out

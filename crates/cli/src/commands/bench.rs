@@ -4,6 +4,10 @@ use anyhow::{Result, bail};
 
 use crate::cli::BenchArgs;
 
+/// Steps timed per policy and swarm size in the step benchmark (the median is of
+/// these; the mean includes every re-plan, as `per_step_ms` of `swarmsteer run`).
+const STEPS: usize = 200;
+
 /// Run the field benchmark and print its table (or JSON).
 pub fn run(args: &BenchArgs) -> Result<()> {
     if args.sizes.iter().any(|&s| s < 16) {
@@ -90,7 +94,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let distance = crate::bench::distance_error(201);
     let rows = crate::bench::run(&args.sizes, args.repeats)?;
     let robots: Vec<usize> = args.robots.clone();
-    let step_rows = crate::bench::steps(1024, &robots, &["critical", "mean-shift"], 9)?;
+    let step_rows = crate::bench::steps(1024, &robots, &["critical", "mean-shift"], STEPS)?;
     if args.json {
         let v =
             serde_json::json!({ "fields": rows, "distance_error": distance, "steps": step_rows });

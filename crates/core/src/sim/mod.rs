@@ -31,7 +31,7 @@ pub use trials::{Summary, TrialDriver, reach_band, run_trials};
 use crate::error::{CoreError, non_negative, positive};
 use crate::field::{Field, Sampling};
 use crate::motion::{Rollout, random};
-use crate::steer::{Agent, Policy, StepContext, evenly_spaced, snap};
+use crate::steer::{Agent, Held, Policy, StepContext, evenly_spaced, snap};
 
 /// The state of one robot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -398,33 +398,45 @@ pub fn agents<const D: usize>(
     swarm: &Swarm<D>,
     sampling: Sampling,
 ) -> Vec<Agent<D>> {
-    let grid = field.grid();
-    let active: Vec<usize> = (0..swarm.positions.len())
-        .filter(|&i| swarm.states[i] == RobotState::Active)
-        .collect();
-    let agent = |&i: &usize| {
-        let p = swarm.positions[i];
-        let on_boundary = grid.nearest_node(p).is_some_and(|c| grid.is_boundary(c));
-        let (desired, remaining) = match sampling {
-            Sampling::Bilinear => field.sample_with_distance(p).unwrap_or(([0.0; D], 0.0)),
-            _ => (
-                field.sample(p, sampling).unwrap_or([0.0; D]),
-                field.distance_at_point(p).unwrap_or(0.0),
-            ),
-        };
-        Agent {
-            index: i,
-            position: p,
-            desired,
-            remaining,
-            initial: swarm.initial[i],
-            on_boundary,
-        }
-    };
+    let n = swarm.positions.len();
+    let take = |i: usize| (swarm.states[i] == RobotState::Active).then_some(i);
+    let agent = |i: usize| agent(field, swarm, sampling, i);
     if nested() {
-        active.iter().map(agent).collect()
+        (0..n).filter_map(take).map(agent).collect()
     } else {
-        active.par_iter().with_min_len(256).map(agent).collect()
+        (0..n)
+            .into_par_iter()
+            .with_min_len(PARALLEL_ROBOTS)
+            .filter_map(take)
+            .map(agent)
+            .collect()
+    }
+}
+
+/// The features of robot `i` (taking part or not), as [`agents`] lists them.
+fn agent<const D: usize>(
+    field: &Field<D>,
+    swarm: &Swarm<D>,
+    sampling: Sampling,
+    i: usize,
+) -> Agent<D> {
+    let p = swarm.positions[i];
+    let grid = field.grid();
+    let on_boundary = grid.nearest_node(p).is_some_and(|c| grid.is_boundary(c));
+    let (desired, remaining) = match sampling {
+        Sampling::Bilinear => field.sample_with_distance(p).unwrap_or(([0.0; D], 0.0)),
+        _ => (
+            field.sample(p, sampling).unwrap_or([0.0; D]),
+            field.distance_at_point(p).unwrap_or(0.0),
+        ),
+    };
+    Agent {
+        index: i,
+        position: p,
+        desired,
+        remaining,
+        initial: swarm.initial[i],
+        on_boundary,
     }
 }
 
@@ -535,6 +547,21 @@ pub fn decide<const D: usize>(
     params: &SimParams,
 ) -> [f64; D] {
     let allowed: Vec<[f64; D]> = params.allowed();
+    // A policy holding a plan may answer without the whole swarm sampled.
+    let one = |i: usize| {
+        (swarm.states.get(i) == Some(&RobotState::Active))
+            .then(|| agent(field, swarm, params.sampling, i))
+    };
+    let held = Held {
+        step,
+        any_agent: swarm.states.contains(&RobotState::Active),
+        robots: params.robots,
+        allowed: &allowed,
+        agent: &one,
+    };
+    if let Some(u) = policy.held(&held) {
+        return snap(u, &allowed);
+    }
     let agents = agents(field, swarm, params.sampling);
     let ctx = params.context(field, &agents, step, previous, &allowed, &swarm.speed);
     snap(policy.direction(&ctx), &allowed)

@@ -42,7 +42,7 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{Agent, Policy, StepContext, angle, evenly_spaced_nd, snap, unit};
+use super::{Agent, Held, Policy, StepContext, angle, evenly_spaced_nd, snap, unit};
 use crate::error::{CoreError, non_negative, positive};
 use crate::field::Field;
 use crate::motion::Rollout;
@@ -267,6 +267,21 @@ impl<const D: usize> Policy<D> for Critical<D> {
     fn replan(&mut self) {
         self.held = None;
         self.escort_next = false;
+    }
+
+    /// The held plan, as [`Policy::direction`] holds it, without sampling every robot.
+    fn held(&mut self, held: &Held<'_, D>) -> Option<[f64; D]> {
+        let (plan, until) = self.held?;
+        if !held.any_agent || held.step >= until {
+            return None;
+        }
+        match plan {
+            Plan::Fixed(u) => Some(u),
+            Plan::Follow(i) => {
+                let a = (held.agent)(i)?;
+                moving(&a.desired).then(|| snap(held.robots.command_for(a.desired), held.allowed))
+            }
+        }
     }
 
     fn direction(&mut self, ctx: &StepContext<'_, D>) -> [f64; D] {

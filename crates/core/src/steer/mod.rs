@@ -128,6 +128,31 @@ pub trait Policy<const D: usize>: Send {
     /// The swarm is not where the last directions should have taken it (a closed loop
     /// observed otherwise): drop any plan being held and decide afresh next time.
     fn replan(&mut self) {}
+    /// The direction of a plan this policy holds at this step, if it needs no fresh
+    /// look at the whole swarm (at most one robot's features, through
+    /// [`Held::agent`]); `None` (the default) asks for [`Policy::direction`] with every
+    /// robot sampled. When it answers, the answer must be what
+    /// [`Policy::direction`] would have answered: it only saves sampling the field at
+    /// every robot (most of a step's cost with 100,000 robots).
+    fn held(&mut self, held: &Held<'_, D>) -> Option<[f64; D]> {
+        let _ = held;
+        None
+    }
+}
+
+/// What a policy holding a plan sees at a step (see [`Policy::held`]).
+pub struct Held<'a, const D: usize> {
+    /// Step number, from 0.
+    pub step: usize,
+    /// Whether any robot takes part (otherwise the full context is needed).
+    pub any_agent: bool,
+    /// The robot model.
+    pub robots: RobotModel,
+    /// The directions the actuator can produce (empty: any direction).
+    pub allowed: &'a [[f64; D]],
+    /// The features of robot `index`, exactly as in [`StepContext::agents`], if it
+    /// takes part in this step.
+    pub agent: &'a dyn Fn(usize) -> Option<Agent<D>>,
 }
 
 /// A policy chosen by name, with its parameters: the `[policy]` section of a
