@@ -184,6 +184,9 @@ pub fn distance_error(size: usize) -> DistanceError {
     }
 }
 
+/// Steps of the step benchmark's median (the first ones).
+const MEDIAN_STEPS: usize = 9;
+
 /// Cost of one simulation step for a swarm size and policy.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct StepRow {
@@ -193,7 +196,8 @@ pub struct StepRow {
     pub robots: usize,
     /// Policy.
     pub policy: &'static str,
-    /// Median milliseconds per step (features + policy + motion + collisions).
+    /// Median milliseconds per step over the first 9 steps (features + policy +
+    /// motion + collisions).
     pub step_ms: f64,
     /// Median milliseconds to answer one controller request (features + policy).
     pub decide_ms: f64,
@@ -245,7 +249,10 @@ pub fn steps(
                 step_t.push(t.elapsed().as_secs_f64());
                 previous = Some(u);
             }
-            let median = |v: &mut Vec<f64>| {
+            // The median of the first steps, from the swarm as placed (comparable with
+            // earlier releases); the mean and worst over every step.
+            let median = |v: &[f64]| {
+                let mut v = v[..v.len().min(MEDIAN_STEPS)].to_vec();
                 v.sort_by(f64::total_cmp);
                 1000.0 * v[v.len() / 2]
             };
@@ -255,8 +262,8 @@ pub fn steps(
                 size,
                 robots: n,
                 policy: name,
-                step_ms: median(&mut step_t),
-                decide_ms: median(&mut decide_t),
+                step_ms: median(&step_t),
+                decide_ms: median(&decide_t),
                 mean_step_ms,
                 worst_step_ms,
             });

@@ -398,17 +398,17 @@ pub fn agents<const D: usize>(
     swarm: &Swarm<D>,
     sampling: Sampling,
 ) -> Vec<Agent<D>> {
-    let n = swarm.positions.len();
-    let take = |i: usize| (swarm.states[i] == RobotState::Active).then_some(i);
+    let active = (0..swarm.positions.len()).filter(|&i| swarm.states[i] == RobotState::Active);
     let agent = |i: usize| agent(field, swarm, sampling, i);
     if nested() {
-        (0..n).filter_map(take).map(agent).collect()
+        active.map(agent).collect()
     } else {
-        (0..n)
-            .into_par_iter()
+        // Indexed, so that the agents are written in place.
+        let active: Vec<usize> = active.collect();
+        active
+            .par_iter()
             .with_min_len(PARALLEL_ROBOTS)
-            .filter_map(take)
-            .map(agent)
+            .map(|&i| agent(i))
             .collect()
     }
 }

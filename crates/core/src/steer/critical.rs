@@ -546,3 +546,69 @@ impl<const D: usize> Policy<D> for Critical<D> {
         snap(u, ctx.allowed)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{Driver, SimParams, Swarm, simulate};
+    use crate::{FieldParams, FieldSolver, Grid2, Target};
+
+    /// [`Critical`] without [`Policy::held`]: every step through
+    /// [`Policy::direction`], the whole swarm sampled.
+    struct Full(Critical<2>);
+
+    impl Policy<2> for Full {
+        fn name(&self) -> &'static str {
+            "full"
+        }
+        fn direction(&mut self, ctx: &StepContext<'_, 2>) -> [f64; 2] {
+            self.0.direction(ctx)
+        }
+        fn replan(&mut self) {
+            self.0.replan();
+        }
+    }
+
+    #[test]
+    fn holding_a_plan_without_sampling_the_swarm_changes_nothing() {
+        // A 60×40 room with a wall across most of it, the target beyond the wall.
+        let (w, h) = (60usize, 40usize);
+        let free: Vec<bool> = (0..w * h).map(|i| !(i % w == 30 && i / w < 30)).collect();
+        let field = FieldSolver::new(Grid2::new([w, h], &free).unwrap(), FieldParams::default())
+            .unwrap()
+            .solve(&Target {
+                position: [50.0, 5.0],
+                radius: 3.0,
+            })
+            .unwrap();
+        let start: Vec<[f64; 2]> = (0..300)
+            .map(|k| [(3 + (k * 7) % 25) as f64 + 0.25, (2 + (k * 13) % 36) as f64])
+            .filter(|p| field.grid().point_is_free(*p))
+            .collect();
+        let params = SimParams {
+            noise: 0.2,
+            seed: 5,
+            max_steps: 600,
+            ..SimParams::default()
+        };
+        let run = |policy: &mut dyn Policy<2>| {
+            let mut swarm = Swarm::new(&field, start.clone()).unwrap();
+            let out = simulate(
+                &field,
+                &mut swarm,
+                Driver::Policy(policy),
+                &params,
+                |_, _, _| {},
+            )
+            .unwrap();
+            (out.steps, swarm.positions)
+        };
+        let mut held = Critical::new(CriticalParams::default()).unwrap();
+        let mut full = Full(Critical::new(CriticalParams::default()).unwrap());
+        let (a, pa) = run(&mut held);
+        let (b, pb) = run(&mut full);
+        assert!(a.len() > 50, "{}", a.len());
+        assert_eq!(a, b);
+        assert_eq!(pa, pb);
+    }
+}

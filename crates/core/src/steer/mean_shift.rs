@@ -338,3 +338,151 @@ impl<const D: usize> Policy<D> for MeanShift {
         mean
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_pcg::Pcg64Mcg;
+
+    use super::*;
+    use crate::motion::{Arrival, Motion, RobotModel};
+    use crate::{FieldParams, FieldSolver, Grid2, Target};
+
+    /// `n` agents whose desired directions form three clusters of different spread
+    /// and size, with mixed leader terms and boundary flags.
+    fn swarm(n: usize, seed: u64) -> Vec<Agent<2>> {
+        let mut rng = Pcg64Mcg::seed_from_u64(seed);
+        let centres = [(0.3, 0.2, 0.5), (1.5, 0.4, 0.3), (-2.4, 0.8, 0.2)];
+        (0..n)
+            .map(|index| {
+                let r: f64 = rng.random();
+                let (c, spread, _) = if r < 0.5 {
+                    centres[0]
+                } else if r < 0.8 {
+                    centres[1]
+                } else {
+                    centres[2]
+                };
+                let a = c + spread * (rng.random::<f64>() - 0.5) * 2.0;
+                let initial = 10.0 + 100.0 * rng.random::<f64>();
+                Agent {
+                    index,
+                    position: [0.0, 0.0],
+                    // Some robots on the target (zero direction) do not take part.
+                    desired: if index % 97 == 0 {
+                        [0.0, 0.0]
+                    } else {
+                        [a.cos(), a.sin()]
+                    },
+                    remaining: initial * rng.random::<f64>(),
+                    initial,
+                    on_boundary: rng.random::<f64>() < 0.2,
+                }
+            })
+            .collect()
+    }
+
+    fn direction(params: &MeanShiftParams, agents: &[Agent<2>], previous: [f64; 2]) -> [f64; 2] {
+        let g = Grid2::new([8, 8], &[true; 64]).unwrap();
+        let field = FieldSolver::new(g, FieldParams::default())
+            .unwrap()
+            .solve(&Target::point([1.0, 1.0]))
+            .unwrap();
+        let ctx = StepContext {
+            field: &field,
+            agents,
+            step: 1,
+            previous: Some(previous),
+            speed: 1.0,
+            allowed: &[],
+            seed: 3,
+            motion: Motion::Slide,
+            robots: RobotModel::default(),
+            arrival: Arrival::Absorb,
+            factors: &[],
+            deadline: None,
+        };
+        MeanShift::new(params.clone()).unwrap().direction(&ctx)
+    }
+
+    fn exact(params: &MeanShiftParams) -> MeanShiftParams {
+        MeanShiftParams {
+            histogram_min_robots: usize::MAX,
+            ..params.clone()
+        }
+    }
+
+    fn histogram(params: &MeanShiftParams) -> MeanShiftParams {
+        MeanShiftParams {
+            histogram_min_robots: 0,
+            ..params.clone()
+        }
+    }
+
+    #[test]
+    fn the_histogram_moves_the_fixed_point_by_less_than_1e_4_rad() {
+        let converged = MeanShiftParams {
+            tolerance_rad: 1e-13,
+            max_iterations: 2000,
+            ..MeanShiftParams::default()
+        };
+        let mut worst = 0.0f64;
+        for seed in 0..6 {
+            let agents = swarm(30_000, seed);
+            for start in [0.0f64, 1.2, 2.0, -2.0] {
+                let prev = [start.cos(), start.sin()];
+                let a = direction(&exact(&converged), &agents, prev);
+                let b = direction(&histogram(&converged), &agents, prev);
+                worst = worst.max(angle(&a, &b));
+            }
+        }
+        eprintln!("largest difference of the fixed points: {worst:.3e} rad");
+        assert!(worst < 1e-4, "{worst}");
+    }
+
+    #[test]
+    fn with_the_default_threshold_both_forms_agree_within_it() {
+        let params = MeanShiftParams::default();
+        for seed in 0..4 {
+            let agents = swarm(25_000, 10 + seed);
+            for start in [0.0f64, 1.0, 2.5] {
+                let prev = [start.cos(), start.sin()];
+                let a = direction(&exact(&params), &agents, prev);
+                let b = direction(&histogram(&params), &agents, prev);
+                assert!(angle(&a, &b) < 2.0 * params.tolerance_rad, "{a:?} {b:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn small_swarms_keep_the_exact_form_and_the_histogram_is_thread_independent() {
+        let params = MeanShiftParams::default();
+        let agents = swarm(2_000, 1);
+        assert!(agents.len() < params.histogram_min_robots);
+        let prev = [1.0, 0.0];
+        assert_eq!(
+            direction(&params, &agents, prev),
+            direction(&exact(&params), &agents, prev)
+        );
+        let big = swarm(70_000, 2);
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| direction(&params, &big, prev))
+        };
+        assert_eq!(on(1), on(3));
+    }
+
+    #[test]
+    fn bins_follow_the_angle() {
+        let mut last = 0;
+        for k in 0..3600 {
+            let a = k as f64 * std::f64::consts::TAU / 3600.0;
+            let b = bin_of(a.cos(), a.sin());
+            assert!(b >= last && b < HISTOGRAM_BINS, "{k}: {b} after {last}");
+            last = b;
+        }
+    }
+}
