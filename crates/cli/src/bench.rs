@@ -184,6 +184,9 @@ pub fn distance_error(size: usize) -> DistanceError {
     }
 }
 
+/// Steps of the step benchmark's median (the first ones).
+const MEDIAN_STEPS: usize = 9;
+
 /// Cost of one simulation step for a swarm size and policy.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct StepRow {
@@ -193,10 +196,16 @@ pub struct StepRow {
     pub robots: usize,
     /// Policy.
     pub policy: &'static str,
-    /// Median milliseconds per step (features + policy + motion + collisions).
+    /// Median milliseconds per step over the first 9 steps (features + policy +
+    /// motion + collisions).
     pub step_ms: f64,
     /// Median milliseconds to answer one controller request (features + policy).
     pub decide_ms: f64,
+    /// Mean milliseconds per step over every step timed, re-plans included (what
+    /// `per_step_ms` of `swarmsteer run` reports).
+    pub mean_step_ms: f64,
+    /// The slowest step, milliseconds.
+    pub worst_step_ms: f64,
 }
 
 /// Time simulation steps on the `size`² benchmark map for each robot count.
@@ -206,7 +215,7 @@ pub fn steps(
     policies: &[&'static str],
     repeats: usize,
 ) -> anyhow::Result<Vec<StepRow>> {
-    use swarmsteer_core::sim::{SimParams, Swarm, advance, agents};
+    use swarmsteer_core::sim::{SimParams, Swarm, advance, decide};
     use swarmsteer_core::steer::PolicySpec;
     let map = bench_map(size);
     let solver = FieldSolver::new(map.canvas.clone().into_grid(), FieldParams::default())?;
@@ -234,24 +243,29 @@ pub fn steps(
             let mut previous = None;
             for step in 0..repeats.max(3) {
                 let t = Instant::now();
-                let a = agents(&field, &swarm, params.sampling);
-                let ctx = params.context(&field, &a, step, previous, &[], &[]);
-                let u = policy.direction(&ctx);
+                let u = decide(&field, &swarm, &mut *policy, step, previous, &params);
                 decide_t.push(t.elapsed().as_secs_f64());
                 advance(&field, &mut swarm, u, step, &params);
                 step_t.push(t.elapsed().as_secs_f64());
                 previous = Some(u);
             }
-            let median = |v: &mut Vec<f64>| {
+            // The median of the first steps, from the swarm as placed (comparable with
+            // earlier releases); the mean and worst over every step.
+            let median = |v: &[f64]| {
+                let mut v = v[..v.len().min(MEDIAN_STEPS)].to_vec();
                 v.sort_by(f64::total_cmp);
                 1000.0 * v[v.len() / 2]
             };
+            let mean_step_ms = 1000.0 * step_t.iter().sum::<f64>() / step_t.len() as f64;
+            let worst_step_ms = 1000.0 * step_t.iter().copied().fold(0.0, f64::max);
             rows.push(StepRow {
                 size,
                 robots: n,
                 policy: name,
-                step_ms: median(&mut step_t),
-                decide_ms: median(&mut decide_t),
+                step_ms: median(&step_t),
+                decide_ms: median(&decide_t),
+                mean_step_ms,
+                worst_step_ms,
             });
         }
     }
@@ -261,12 +275,12 @@ pub fn steps(
 /// The step rows as a Markdown table.
 pub fn step_table(rows: &[StepRow]) -> String {
     let mut out = String::from(
-        "| grid | robots | policy | ms per step | ms per decision |\n|---|---:|---|---:|---:|\n",
+        "| grid | robots | policy | ms per step | ms per decision | mean ms per step | worst step ms |\n|---|---:|---|---:|---:|---:|---:|\n",
     );
     for r in rows {
         out += &format!(
-            "| {}² | {} | {} | {:.3} | {:.3} |\n",
-            r.size, r.robots, r.policy, r.step_ms, r.decide_ms
+            "| {}² | {} | {} | {:.3} | {:.3} | {:.3} | {:.1} |\n",
+            r.size, r.robots, r.policy, r.step_ms, r.decide_ms, r.mean_step_ms, r.worst_step_ms
         );
     }
     out
