@@ -26,9 +26,14 @@ pub struct BenchRow {
     pub gradient_s: f64,
     /// distance + solve + gradient, seconds.
     pub field_s: f64,
-    /// A new target on the prepared map (distance + solve + gradient), median of 5
-    /// re-solves alternating between two targets, seconds.
+    /// A new target on the prepared map, as the live viewer and `swarmsteer control`
+    /// solve it ([`FieldSolver::retarget`]: distance + warm-started solve + gradient),
+    /// median of 5 re-solves alternating between two targets far apart, seconds.
     pub retarget_s: f64,
+    /// CG iterations of the median re-solve.
+    pub retarget_iterations: usize,
+    /// The same for a target nudged by a few pixels (a drag), median of 5, seconds.
+    pub nudge_s: f64,
     /// Relative residual.
     pub residual: f64,
 }
@@ -57,20 +62,33 @@ pub fn run(sizes: &[usize], repeats: usize) -> anyhow::Result<Vec<BenchRow>> {
                 let prepare_s = t.elapsed().as_secs_f64();
                 let field = solver.solve(&Target::point(map.target))?;
                 let st = field.stats();
-                // The dynamic-target case: re-solve on the prepared map, alternating
-                // between two targets; the median of 5 re-solves.
+                // The dynamic-target case, through the viewer's and the controller's
+                // function: re-solve on the prepared map from the field in use,
+                // alternating between two targets far apart (a click), then nudging
+                // the target by a few pixels (a drag); medians of 5.
                 let moved = nearest_free(&map.canvas, [0.85 * size as f64, 0.6 * size as f64]);
-                let mut times: Vec<f64> = (0..5)
-                    .map(|k| {
-                        let t = Instant::now();
-                        let target = if k % 2 == 0 { moved } else { map.target };
-                        solver
-                            .solve(&Target::point(target))
-                            .map(|_| t.elapsed().as_secs_f64())
-                    })
-                    .collect::<Result<_, _>>()?;
-                times.sort_by(f64::total_cmp);
-                let retarget_s = times[2];
+                let mut previous = field.clone();
+                let mut times = Vec::new();
+                for k in 0..5 {
+                    let target = if k % 2 == 0 { moved } else { map.target };
+                    let t = Instant::now();
+                    let f = solver.retarget(&previous, &Target::point(target))?;
+                    times.push((t.elapsed().as_secs_f64(), f.stats().iterations));
+                    previous = f;
+                }
+                times.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let (retarget_s, retarget_iterations) = times[2];
+                let mut nudges = Vec::new();
+                for k in 1..=5 {
+                    let p = [moved[0] - 4.0 * k as f64, moved[1] + 3.0 * k as f64];
+                    let target = nearest_free(&map.canvas, p);
+                    let t = Instant::now();
+                    let f = solver.retarget(&previous, &Target::point(target))?;
+                    nudges.push(t.elapsed().as_secs_f64());
+                    previous = f;
+                }
+                nudges.sort_by(f64::total_cmp);
+                let nudge_s = nudges[2];
                 let tm = st.timings;
                 let row = BenchRow {
                     size,
@@ -86,6 +104,8 @@ pub fn run(sizes: &[usize], repeats: usize) -> anyhow::Result<Vec<BenchRow>> {
                     gradient_s: tm.gradient_s,
                     field_s: tm.distance_s + tm.solve_s + tm.gradient_s,
                     retarget_s,
+                    retarget_iterations,
+                    nudge_s,
                     residual: st.residual,
                 };
                 best = Some(match best {
@@ -102,12 +122,12 @@ pub fn run(sizes: &[usize], repeats: usize) -> anyhow::Result<Vec<BenchRow>> {
 /// The rows as a Markdown table.
 pub fn table(rows: &[BenchRow]) -> String {
     let mut out = String::from(
-        "| grid | pde | unknowns | CG its | prepare s | distance s | solve s | gradient s | field s | prepare+field s | new target s | residual |\n\
-         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| grid | pde | unknowns | CG its | prepare s | distance s | solve s | gradient s | field s | prepare+field s | new target s | its | nudge s | residual |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in rows {
         out += &format!(
-            "| {0}² | {1} | {2} | {3} | {4:.3} | {5:.3} | {6:.3} | {7:.3} | {8:.3} | {9:.3} | {10:.3} | {11:.1e} |\n",
+            "| {0}² | {1} | {2} | {3} | {4:.3} | {5:.3} | {6:.3} | {7:.3} | {8:.3} | {9:.3} | {10:.3} | {11} | {12:.3} | {13:.1e} |\n",
             r.size,
             r.pde,
             r.unknowns,
@@ -119,6 +139,8 @@ pub fn table(rows: &[BenchRow]) -> String {
             r.field_s,
             r.prepare_s + r.field_s,
             r.retarget_s,
+            r.retarget_iterations,
+            r.nudge_s,
             r.residual
         );
     }

@@ -11,7 +11,8 @@
 //! [`Farthest`](crate::steer::Farthest) rule, cheap and always meaningful), in the
 //! grid world by holding, which keeps the swarm in the state being planned for — and
 //! takes up the policy's answers again once it has caught up. The planner runs on all
-//! cores but one, which is left to answering. A new target is solved on the same thread; until its field is ready the
+//! cores but one, which is left to answering. A new target is solved on the same thread
+//! ([`FieldSolver::retarget`], warm-started from the field in use); until its field is ready the
 //! answer is to hold (zero), never a direction of the old field.
 //!
 //! The controller also predicts, with the simulation's own [`Rollout`](crate::motion::Rollout), where its
@@ -99,7 +100,8 @@ fn plan<const D: usize>(
     for job in jobs {
         let reply = match job {
             Job::Solve(target) => {
-                let solved = solver.solve(&target).map(Arc::new);
+                // Warm-started from the field in use: the interactive re-solve.
+                let solved = solver.retarget(&field, &target).map(Arc::new);
                 if let Ok(f) = &solved {
                     field = Arc::clone(f);
                 }

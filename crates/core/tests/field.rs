@@ -425,3 +425,169 @@ fn an_unreachable_tolerance_is_reported_and_one_or_more_is_refused() {
         assert!(e.to_string().contains("tolerance"), "{e}");
     }
 }
+
+/// The free node nearest to `p` (by square rings), as a position.
+fn free_near(grid: &Grid2, p: [f64; 2]) -> [f64; 2] {
+    let c = [p[0].round() as isize, p[1].round() as isize];
+    for r in 0..50isize {
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let q = [c[0] + dx, c[1] + dy];
+                if (dx.abs() == r || dy.abs() == r) && grid.depth(q) >= 3 {
+                    return [q[0] as f64, q[1] as f64];
+                }
+            }
+        }
+    }
+    panic!("no free node near {p:?}")
+}
+
+/// Largest angle (radians) between the directions of two fields of one map, and the
+/// mean, over the nodes where both have one.
+fn direction_error(a: &Field<2>, b: &Field<2>) -> (f64, f64) {
+    let (mut max, mut sum, mut n) = (0.0f64, 0.0, 0usize);
+    for (u, v) in a.direction_array().iter().zip(b.direction_array()) {
+        if !(u[0].is_finite() && v[0].is_finite()) || *u == [0.0, 0.0] || v == [0.0, 0.0] {
+            continue;
+        }
+        let angle = (u[0] * v[0] + u[1] * v[1]).clamp(-1.0, 1.0).acos();
+        max = max.max(angle);
+        sum += angle;
+        n += 1;
+    }
+    (max, sum / n.max(1) as f64)
+}
+
+#[test]
+fn a_warm_re_solve_at_full_tolerance_matches_the_direct_solver() {
+    for m in [maps::branch(), disks()] {
+        let grid = m.canvas.clone().into_grid();
+        for pde in [Pde::Harmonic, Pde::Biharmonic] {
+            for boundary in [Boundary::Distance, Boundary::Constant] {
+                let full = FieldParams {
+                    boundary,
+                    ..params(pde, SolverKind::Multigrid)
+                };
+                let solver = FieldSolver::new(
+                    grid.clone(),
+                    FieldParams {
+                        retarget_tolerance: Some(full.effective_tolerance()),
+                        ..full.clone()
+                    },
+                )
+                .unwrap();
+                let first = solver.solve(&Target::point(m.target)).unwrap();
+                let moved = Target {
+                    position: free_near(&grid, [m.target[0] - 6.0, m.target[1] + 2.0]),
+                    radius: 3.0,
+                };
+                let warm = solver.retarget(&first, &moved).unwrap();
+                let direct = FieldSolver::new(
+                    grid.clone(),
+                    FieldParams {
+                        solver: SolverKind::Direct,
+                        ..full.clone()
+                    },
+                )
+                .unwrap()
+                .solve(&moved)
+                .unwrap();
+                let d = max_rel_diff(&warm.phi_array(), &direct.phi_array());
+                assert!(
+                    d < 1e-8,
+                    "{} {pde:?} {boundary:?}: relative difference {d:e}",
+                    m.name
+                );
+                assert_eq!(warm.stats().tolerance, full.effective_tolerance());
+                assert!(warm.stats().converged);
+                // Warm from the field of the same target: already (almost) solved.
+                let again = solver.retarget(&direct, &moved).unwrap();
+                assert!(
+                    again.stats().iterations <= 1,
+                    "{} {pde:?} {boundary:?}: {} iterations from the solution",
+                    m.name,
+                    again.stats().iterations
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn the_default_re_solve_tolerance_bounds_the_direction_error() {
+    for m in [maps::branch(), disks()] {
+        let grid = m.canvas.clone().into_grid();
+        for pde in [Pde::Harmonic, Pde::Biharmonic] {
+            let solver =
+                FieldSolver::new(grid.clone(), params(pde, SolverKind::Multigrid)).unwrap();
+            let mut previous = solver.solve(&Target::point(m.target)).unwrap();
+            for k in 1..=3 {
+                let moved = Target::point(free_near(
+                    &grid,
+                    [m.target[0] - 5.0 * k as f64, m.target[1] + k as f64],
+                ));
+                let warm = solver.retarget(&previous, &moved).unwrap();
+                let full = solver.solve(&moved).unwrap();
+                assert_eq!(warm.stats().tolerance, 1e-6);
+                assert!(warm.stats().residual <= 1e-6);
+                assert!(warm.stats().iterations < full.stats().iterations);
+                let (max, mean) = direction_error(&warm, &full);
+                assert!(
+                    max < 0.02 && mean < 5e-4,
+                    "{} {pde:?}: direction error max {max:e} mean {mean:e} rad",
+                    m.name
+                );
+                previous = warm;
+            }
+        }
+    }
+}
+
+#[test]
+fn re_solves_do_not_depend_on_the_thread_count() {
+    let m = disks();
+    let solve = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                let grid = m.canvas.clone().into_grid();
+                let solver = FieldSolver::new(grid.clone(), FieldParams::default()).unwrap();
+                let first = solver.solve(&Target::point(m.target)).unwrap();
+                let f = solver
+                    .retarget(&first, &Target::point(free_near(&grid, [60.0, 30.0])))
+                    .unwrap();
+                (f.phi_array(), f.stats().iterations)
+            })
+    };
+    let (one, three) = (solve(1), solve(3));
+    assert_eq!(one.1, three.1);
+    assert!(
+        one.0
+            .iter()
+            .zip(&three.0)
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+    );
+}
+
+#[test]
+fn a_re_solve_tolerance_of_one_or_more_is_refused() {
+    for t in [1.0, 0.0, -1e-3, f64::NAN] {
+        let p = FieldParams {
+            retarget_tolerance: Some(t),
+            ..FieldParams::default()
+        };
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("retarget_tolerance"), "{e}");
+    }
+    let p = FieldParams {
+        tolerance: Some(1e-4),
+        ..FieldParams::default()
+    };
+    assert_eq!(
+        p.effective_retarget_tolerance(),
+        1e-4,
+        "never tighter than a first solve"
+    );
+}

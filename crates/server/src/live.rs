@@ -58,7 +58,8 @@ const REACH_POINTS: usize = 4000;
 /// What a re-solve for a new target cost.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Retarget {
-    /// Wall-clock milliseconds of the field solve ([`FieldSolver::solve`]).
+    /// Wall-clock milliseconds of the field re-solve ([`FieldSolver::retarget`],
+    /// warm-started from the field it replaces).
     pub solve_ms: f64,
     /// Of which: the intrinsic distance, the linear solve, the directions.
     pub distance_ms: f64,
@@ -658,7 +659,7 @@ impl Live {
         target.nodes(self.solver.grid()).map_err(core("target"))?;
         let field = self
             .solver
-            .solve(&target)
+            .retarget(&self.field, &target)
             .map_err(core("solving the field"))?;
         let stats = field.stats().clone();
         self.install(field)?;

@@ -178,10 +178,40 @@ impl<const D: usize> FieldSolver<D> {
     pub fn solve(&self, target: &Target<D>) -> Result<Field<D>, CoreError> {
         // Run on a worker thread of the pool: the many short parallel loops of the
         // solver then fork and join without waking the pool from outside each time.
-        rayon::scope(|_| self.solve_here(target))
+        rayon::scope(|_| self.solve_here(target, None, self.params.effective_tolerance()))
     }
 
-    fn solve_here(&self, target: &Target<D>) -> Result<Field<D>, CoreError> {
+    /// Compute the governing field for a moved `target`, warm-started from
+    /// `previous` (a field of this map, e.g. of the target before it moved): the
+    /// interactive path of the live viewer and `swarmsteer control`.
+    ///
+    /// The iterative solver starts from `previous`'s φ, shifted by the change of the
+    /// boundary values (δ_new − δ_old with [`Boundary::Distance`]), and stops at
+    /// [`FieldParams::retarget_tolerance`] (default 1e-6, looser than
+    /// [`FieldSolver::solve`]'s; set it equal to `tolerance` for full accuracy). A
+    /// `previous` of another map is ignored (a cold start). The direct solver solves
+    /// exactly, as in [`FieldSolver::solve`].
+    ///
+    /// # Errors
+    /// As [`FieldSolver::solve`].
+    ///
+    /// # Performance
+    /// About 4 ms (harmonic) and 15 ms (biharmonic) on a 512² map on two cores, on
+    /// top of the distance (about 10 ms) and the directions (about 4 ms).
+    pub fn retarget(&self, previous: &Field<D>, target: &Target<D>) -> Result<Field<D>, CoreError> {
+        let warm = (previous.phi.len() == self.grid.layout().len
+            && previous.grid.shape() == self.grid.shape())
+        .then_some(previous);
+        let tol = self.params.effective_retarget_tolerance();
+        rayon::scope(|_| self.solve_here(target, warm, tol))
+    }
+
+    fn solve_here(
+        &self,
+        target: &Target<D>,
+        warm: Option<&Field<D>>,
+        tol: f64,
+    ) -> Result<Field<D>, CoreError> {
         let grid = &*self.grid;
         let layout = grid.layout();
         let t0 = Instant::now();
@@ -211,8 +241,18 @@ impl<const D: usize> FieldSolver<D> {
                 fixed_nodes += 1;
             }
         }
-        let x0 = |i: usize| boundary_value(i);
-        let solved = self.solve_masked(mask, &fixed, x0)?;
+        // Initial guess: δ (or the constant), or the previous φ moved by the change of
+        // the boundary values where the previous field had one.
+        let x0 = |i: usize| match warm {
+            Some(w) if w.phi[i].is_finite() && w.distance[i].is_finite() => {
+                match self.params.boundary {
+                    Boundary::Distance => w.phi[i] + (dist[i] - w.distance[i]),
+                    Boundary::Constant => w.phi[i],
+                }
+            }
+            _ => boundary_value(i),
+        };
+        let solved = self.solve_masked(mask, &fixed, x0, tol)?;
         let phi: Vec<f64> = (0..layout.len)
             .map(|i| {
                 if dist[i].is_finite() {
@@ -238,7 +278,7 @@ impl<const D: usize> FieldSolver<D> {
             iterations: solved.iterations,
             solver: solved.solver,
             levels: solved.levels,
-            tolerance: self.params.effective_tolerance(),
+            tolerance: tol,
             converged: solved.converged,
             timings: Timings {
                 prepare_s: self.prepare_s,
@@ -279,7 +319,7 @@ impl<const D: usize> FieldSolver<D> {
                 fixed[i] = boundary(layout.coords(i));
             }
         }
-        let solved = self.solve_masked(mask, &fixed, |_| 0.0)?;
+        let solved = self.solve_masked(mask, &fixed, |_| 0.0, self.params.effective_tolerance())?;
         let free = self.grid.free_padded();
         let phi: Vec<f64> = (0..layout.len)
             .map(|i| if free[i] { solved.phi[i] } else { f64::NAN })
@@ -294,6 +334,7 @@ impl<const D: usize> FieldSolver<D> {
         mask: Vec<bool>,
         fixed: &[f64],
         x0: impl Fn(usize) -> f64,
+        tol: f64,
     ) -> Result<Solved, CoreError> {
         let layout = self.grid.layout();
         let fine = Level::constant(layout.clone(), mask, &self.stencil);
@@ -305,7 +346,6 @@ impl<const D: usize> FieldSolver<D> {
             .collect();
         let (iterations, solver, levels, converged) = match &self.hierarchy {
             Some(h) => {
-                let tol = self.params.effective_tolerance();
                 let c = h.pcg(&fine, &b, &mut x, tol, self.params.max_iterations);
                 if c.residual.is_nan() || c.residual > tol.max(1e-6) {
                     return Err(CoreError::SolverFailed {

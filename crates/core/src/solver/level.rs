@@ -15,10 +15,24 @@ const CHUNK: usize = 1 << 14;
 pub(crate) enum Coefs {
     /// The same stencil at every unknown (the finest level).
     Const(Vec<f64>),
-    /// One stencil per padded node (Galerkin coarse levels), entry-major:
-    /// coefficient `e` of node `i` at `e * len + i`. Single precision: coarse
-    /// levels only precondition, and applying them is bound by memory traffic.
-    Stored(Vec<f32>),
+    /// One stencil per padded node (Galerkin coarse levels).
+    Stored(Stored),
+}
+
+/// Per-node coefficients of a symmetric operator, half of them stored: the centre and
+/// every entry of positive linear offset `o`, entry-major (stored entry `k` of node
+/// `i` at `k * len + i`); `a(i, i − o) = a(i − o, i)` is read from node `i − o`.
+/// Single precision: coarse levels only precondition, and applying them is bound by
+/// memory traffic, which the half storage halves again.
+#[derive(Debug, Clone)]
+pub(crate) struct Stored {
+    /// Linear offset of each stored entry (the centre, 0, first).
+    pub offsets: Vec<isize>,
+    /// Coefficients, entry-major.
+    pub coefs: Vec<f32>,
+    /// For every entry `e` of the full stencil: the stored entry and the shift of the
+    /// node it is read at (`coef(i, e) = coefs[k * len + i + shift]`).
+    pub lookup: Vec<(usize, isize)>,
 }
 
 /// A symmetric positive definite operator on the unknowns `mask` of `layout`. Every
@@ -77,7 +91,10 @@ impl<const D: usize> Level<D> {
     pub(crate) fn coef(&self, i: usize, e: usize) -> f64 {
         match &self.coefs {
             Coefs::Const(c) => c[e],
-            Coefs::Stored(c) => f64::from(c[e * self.layout.len + i]),
+            Coefs::Stored(c) => {
+                let (k, shift) = c.lookup[e];
+                f64::from(c.coefs[k * self.layout.len + (i as isize + shift) as usize])
+            }
         }
     }
 
@@ -90,28 +107,40 @@ impl<const D: usize> Level<D> {
         let (pad, w, len) = (self.layout.pad, self.layout.shape[0], self.layout.len);
         y.par_chunks_mut(rl)
             .enumerate()
-            .with_min_len(MIN_ROWS)
+            .with_min_len(min_rows(rl))
             .for_each(|(q, yrow)| {
                 if !self.active[q] {
                     return;
                 }
                 let base = q * rl + pad;
                 let yr = &mut yrow[pad..pad + w];
-                yr.fill(0.0);
-                for (e, &o) in self.offsets.iter().enumerate() {
-                    let start = (base as isize + o) as usize;
-                    let xs = &x[start..start + w];
-                    match &self.coefs {
-                        Coefs::Const(c) => {
-                            let c = c[e];
+                match &self.coefs {
+                    Coefs::Const(c) => {
+                        yr.fill(0.0);
+                        for (&c, &o) in c.iter().zip(&self.offsets) {
+                            let start = (base as isize + o) as usize;
+                            let xs = &x[start..start + w];
                             for (y, &xv) in yr.iter_mut().zip(xs) {
                                 *y += c * xv;
                             }
                         }
-                        Coefs::Stored(c) => {
-                            let cs = &c[e * len + base..e * len + base + w];
-                            for ((y, &xv), &cv) in yr.iter_mut().zip(xs).zip(cs) {
-                                *y += f64::from(cv) * xv;
+                    }
+                    Coefs::Stored(st) => {
+                        // The centre, then each stored entry and its mirror.
+                        let c0 = &st.coefs[base..base + w];
+                        for ((y, &xv), &cv) in yr.iter_mut().zip(&x[base..base + w]).zip(c0) {
+                            *y = f64::from(cv) * xv;
+                        }
+                        for (k, &o) in st.offsets.iter().enumerate().skip(1) {
+                            let (up, down) =
+                                ((base as isize + o) as usize, (base as isize - o) as usize);
+                            let cs = &st.coefs[k * len + base..k * len + base + w];
+                            let cm = &st.coefs[k * len + down..k * len + down + w];
+                            let (xu, xd) = (&x[up..up + w], &x[down..down + w]);
+                            for ((((y, &a), &b), &u), &d) in
+                                yr.iter_mut().zip(cs).zip(cm).zip(xu).zip(xd)
+                            {
+                                *y += f64::from(a) * u + f64::from(b) * d;
                             }
                         }
                     }
@@ -228,6 +257,12 @@ impl<const D: usize> Level<D> {
         }
         self.lmax = (est * 1.15).min(gersh).max(f64::MIN_POSITIVE);
     }
+}
+
+/// Rows per rayon task for rows of `row_len` nodes: at least [`MIN_ROWS`] and about
+/// [`CHUNK`] nodes, so that small coarse levels run without forking.
+pub(crate) fn min_rows(row_len: usize) -> usize {
+    MIN_ROWS.max(CHUNK / row_len.max(1))
 }
 
 /// Per padded row of `layout`: whether it is an interior row holding an unknown.

@@ -20,7 +20,7 @@
 use rayon::prelude::*;
 
 use super::direct::DirectSolver;
-use super::level::{Coefs, Level, Scratch, active_rows, cg_update, dot, zip1};
+use super::level::{Coefs, Level, Scratch, Stored, active_rows, cg_update, dot, min_rows, zip1};
 use crate::error::CoreError;
 use crate::layout::{Layout, box_offsets};
 
@@ -284,7 +284,7 @@ fn restrict<const D: usize>(fine: &Level<D>, coarse: &Level<D>, rf: &[f64], bc: 
     let rl = cl.row_len();
     bc.par_chunks_mut(rl)
         .enumerate()
-        .with_min_len(4)
+        .with_min_len(min_rows(rl))
         .for_each(|(q, row)| {
             let Some(c) = cl.interior_row(q) else { return };
             let fbase = fine_row_base(&fine.layout, c);
@@ -306,7 +306,7 @@ fn prolong_add<const D: usize>(fine: &Level<D>, coarse: &Level<D>, xc: &[f64], x
     let rl = fl.row_len();
     xf.par_chunks_mut(rl)
         .enumerate()
-        .with_min_len(4)
+        .with_min_len(min_rows(rl))
         .for_each(|(q, row)| {
             let Some(c) = fl.interior_row(q) else { return };
             // Parent rows (axes ≥ 1) with weights.
@@ -446,19 +446,36 @@ pub(crate) fn galerkin<const D: usize>(fine: &Level<D>) -> Level<D> {
             }
         })
         .collect();
-    // Node-major (built per row) to entry-major (applied per entry).
+    // Node-major (built per row) to entry-major (applied per entry), the centre and
+    // the entries of positive offset only (the operator is symmetric).
+    let mut half: Vec<usize> = vec![centre];
+    half.extend((0..kc).filter(|&e| coffsets[e] > 0));
+    let lookup: Vec<(usize, isize)> = (0..kc)
+        .map(|e| {
+            let o = coffsets[e];
+            let k = half
+                .iter()
+                .position(|&h| coffsets[h] == o.abs())
+                .expect("every offset or its mirror is stored");
+            (k, if o < 0 { o } else { 0 })
+        })
+        .collect();
     let len = cl.len;
-    let mut by_entry = vec![0.0f32; len * kc];
+    let mut by_entry = vec![0.0f32; len * half.len()];
     by_entry
         .par_chunks_mut(len)
-        .enumerate()
-        .for_each(|(e, out)| {
+        .zip(&half)
+        .for_each(|(out, &e)| {
             for (i, v) in out.iter_mut().enumerate() {
                 *v = coefs[i * kc + e] as f32;
             }
         });
     drop(coefs);
-    let coefs = by_entry;
+    let stored = Stored {
+        offsets: half.iter().map(|&e| coffsets[e]).collect(),
+        coefs: by_entry,
+        lookup,
+    };
     Level {
         unknowns: mask.iter().filter(|&&m| m).count(),
         active: active_rows(&cl, &mask),
@@ -466,7 +483,7 @@ pub(crate) fn galerkin<const D: usize>(fine: &Level<D>) -> Level<D> {
         mask,
         coords: ccoords,
         offsets: coffsets,
-        coefs: Coefs::Stored(coefs),
+        coefs: Coefs::Stored(stored),
         dinv,
         lmax: 2.0,
     }
