@@ -344,8 +344,9 @@ impl<const D: usize> FieldSolver<D> {
         let mut x: Vec<f64> = (0..layout.len)
             .map(|i| if fine.mask[i] { x0(i) } else { 0.0 })
             .collect();
-        let (iterations, solver, levels, converged) = match &self.hierarchy {
+        let (iterations, solver, levels, converged, residual) = match &self.hierarchy {
             Some(h) => {
+                // `pcg` reports the true residual of `x`.
                 let c = h.pcg(&fine, &b, &mut x, tol, self.params.max_iterations);
                 if c.residual.is_nan() || c.residual > tol.max(1e-6) {
                     return Err(CoreError::SolverFailed {
@@ -356,20 +357,23 @@ impl<const D: usize> FieldSolver<D> {
                         ),
                     });
                 }
-                (c.iterations, "multigrid", h.levels(), c.residual <= tol)
+                (
+                    c.iterations,
+                    "multigrid",
+                    h.levels(),
+                    c.residual <= tol,
+                    c.residual,
+                )
             }
             None => {
                 DirectSolver::new(&fine)?.solve(&b, &mut x);
-                (0, "direct", 1, true)
+                let mut r = vec![0.0; layout.len];
+                fine.apply(&x, Some(&b), &mut r);
+                let bnorm = dot(&b, &b).sqrt();
+                let rnorm = dot(&r, &r).sqrt();
+                let residual = if bnorm > 0.0 { rnorm / bnorm } else { rnorm };
+                (0, "direct", 1, true, residual)
             }
-        };
-        let mut r = vec![0.0; layout.len];
-        fine.apply(&x, Some(&b), &mut r);
-        let bnorm = dot(&b, &b).sqrt();
-        let residual = if bnorm > 0.0 {
-            dot(&r, &r).sqrt() / bnorm
-        } else {
-            dot(&r, &r).sqrt()
         };
         let phi = (0..layout.len)
             .map(|i| if fine.mask[i] { x[i] } else { fixed[i] })

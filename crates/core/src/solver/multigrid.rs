@@ -110,6 +110,8 @@ impl<const D: usize> Hierarchy<D> {
         let mut r = vec![0.0; n];
         fine.apply(x, Some(b), &mut r);
         if bnorm == 0.0 {
+            // The solution is zero (whatever the initial guess).
+            x.fill(0.0);
             return Convergence {
                 iterations: 0,
                 residual: 0.0,
