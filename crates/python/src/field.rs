@@ -143,19 +143,34 @@ impl PyField {
 
     /// The field of another target on the same prepared map (the fast path: no
     /// preparation, only the distance and the solve). `target_radius=None` keeps this
-    /// field's radius. Returns a new Field; this one is unchanged.
-    #[pyo3(signature = (target, target_radius = None))]
+    /// field's radius. With `warm=True` the solve starts from this field and stops at
+    /// the map's `retarget_tolerance` (default 1e-6), as the live viewer and
+    /// `swarmsteer control` do: two to three times faster, directions within about
+    /// 1e-3 rad of a full solve on average; otherwise it is a full solve, bit for bit
+    /// a new `Field`'s. Returns a new Field; this one is unchanged.
+    #[pyo3(signature = (target, target_radius = None, warm = false))]
     fn retarget(
         &self,
         py: Python<'_>,
         target: (f64, f64),
         target_radius: Option<f64>,
+        warm: bool,
     ) -> PyResult<Self> {
         let target = Target {
             position: convert::pair(target, "target")?,
             radius: target_radius.unwrap_or(self.field.target().radius),
         };
-        Self::solve(py, Arc::clone(&self.solver), target, self.name.clone())
+        if !warm {
+            return Self::solve(py, Arc::clone(&self.solver), target, self.name.clone());
+        }
+        let field = py
+            .detach(|| self.solver.retarget(&self.field, &target))
+            .map_err(|e| errors::core_on(&self.name, e))?;
+        Ok(Self {
+            solver: Arc::clone(&self.solver),
+            field: Arc::new(field),
+            name: self.name.clone(),
+        })
     }
 
     /// φ, float64 (H, W): NaN on obstacles and on pixels not connected to the

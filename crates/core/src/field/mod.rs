@@ -196,8 +196,9 @@ impl<const D: usize> FieldSolver<D> {
     /// As [`FieldSolver::solve`].
     ///
     /// # Performance
-    /// About 4 ms (harmonic) and 15 ms (biharmonic) on a 512² map on two cores, on
-    /// top of the distance (about 10 ms) and the directions (about 4 ms).
+    /// On a 512² map on two idle cores (`swarmsteer bench`, *new target s*, distance
+    /// and directions included): about 45 ms harmonic (5 iterations) and 140 ms
+    /// biharmonic (10), against 55 ms and 290 ms for a full solve.
     pub fn retarget(&self, previous: &Field<D>, target: &Target<D>) -> Result<Field<D>, CoreError> {
         let warm = (previous.phi.len() == self.grid.layout().len
             && previous.grid.shape() == self.grid.shape())

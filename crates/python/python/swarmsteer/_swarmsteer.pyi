@@ -50,7 +50,10 @@ class Field:
     def sample(self, points: Points) -> npt.NDArray[np.float64]: ...
     def distance_at(self, points: Points) -> npt.NDArray[np.float64]: ...
     def retarget(
-        self, target: Tuple[float, float], target_radius: Optional[float] = None
+        self,
+        target: Tuple[float, float],
+        target_radius: Optional[float] = None,
+        warm: bool = False,
     ) -> "Field": ...
 
 class Controller:
