@@ -69,6 +69,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let view = FieldView {
         width: w,
         height: h,
+        stride: w,
+        offset: 0,
         free: &free,
         phi: &phi,
         direction: &dir,

@@ -80,6 +80,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let view = FieldView {
         width: W,
         height: H,
+        stride: W,
+        offset: 0,
         free: &free,
         phi: &phi,
         direction: &dir,

@@ -4,6 +4,10 @@
 //! renames it into place once everything is written, so a failure (disk full, a file
 //! size limit, an encoder error) never leaves a truncated file under the final name,
 //! and a reader never sees a half-written one. Every error names the destination.
+//! The data is not forced to the disk (`fsync`): like `numpy.save` or an image
+//! editor, the file is left to the operating system's write-back, which costs a
+//! program nothing; only a crash of the whole machine within seconds of the write
+//! could lose it.
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
@@ -47,9 +51,7 @@ pub fn write_atomic(
     let result = (|| {
         let mut w = BufWriter::new(file);
         write(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_data()?;
-        drop(file);
+        drop(w.into_inner().map_err(|e| e.into_error())?);
         std::fs::rename(&tmp, path)
     })();
     if result.is_err() {

@@ -48,7 +48,7 @@ pub use error::IoError;
 /// direct dependency on `image`.
 pub use image::RgbImage;
 pub use map::{LoadOptions, MapImage, load_map, map_size, parse_csv_map, save_map_png};
-pub use npy::{read_npy_f64, write_npy_f64};
+pub use npy::{read_npy_f64, write_npy_f64, write_npy_f64_rows};
 pub use plan::{
     COILS_HEADER, CoilRow, PLAN_HEADER, check_plan, parse_plan, read_plan, write_coils, write_plan,
 };
@@ -56,8 +56,8 @@ pub use render::{
     ACTIVE_COLOUR, ARRIVED_COLOUR, AnimationOptions, BACKGROUND_COLOURS, COLORBAR_WIDTH, FieldView,
     LEFT_COLOUR, OBSTACLE_COLOUR, ROBOT_OUTLINE_COLOUR, RenderOptions, RobotMark, SERIES_COLOURS,
     STUCK_COLOUR, Segment, Series, SwarmFrame, SwarmPainter, UNREACHABLE_COLOUR, colormap,
-    field_picture, field_picture_of, font, isocurve_segments, isocurves_at_levels, render_field,
-    render_reach_plot, save_png, write_swarm_gif,
+    field_picture, font, isocurve_segments, isocurves_at_levels, render_field, render_reach_plot,
+    save_png, write_swarm_gif,
 };
 pub use scenario::check_map_memory;
 pub use scenario::{

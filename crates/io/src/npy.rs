@@ -52,21 +52,40 @@ fn header_bytes(shape: &[usize]) -> Vec<u8> {
 /// `shape.iter().product()` must equal `data.len()` (an empty shape is a scalar and
 /// needs exactly one value). NaN and infinities are stored as is.
 pub fn write_npy_f64(path: &Path, shape: &[usize], data: &[f64]) -> Result<(), IoError> {
+    write_npy_f64_rows(path, shape, [data])
+}
+
+/// [`write_npy_f64`] with the data given as consecutive pieces (for example the rows
+/// of a padded array), written one after the other without joining them first. Their
+/// lengths must add up to `shape.iter().product()`.
+pub fn write_npy_f64_rows<'a>(
+    path: &Path,
+    shape: &[usize],
+    rows: impl IntoIterator<Item = &'a [f64]> + Clone,
+) -> Result<(), IoError> {
     let expected: usize = shape.iter().product();
-    if expected != data.len() {
+    let found: usize = rows.clone().into_iter().map(<[f64]>::len).sum();
+    if expected != found {
         return Err(IoError::NpyShape {
             path: path.to_path_buf(),
             shape: shape.to_vec(),
             expected,
-            found: data.len(),
+            found,
         });
     }
-    let mut bytes = header_bytes(shape);
-    bytes.reserve(8 * data.len());
-    for v in data {
-        bytes.extend_from_slice(&v.to_le_bytes());
-    }
-    crate::write_atomic(path, |w| w.write_all(&bytes))
+    crate::write_atomic(path, |w| {
+        w.write_all(&header_bytes(shape))?;
+        // Little-endian bytes a block at a time, never a copy of the whole array.
+        let mut block = Vec::with_capacity(8 * 8192);
+        for row in rows {
+            for chunk in row.chunks(8192) {
+                block.clear();
+                block.extend(chunk.iter().flat_map(|v| v.to_le_bytes()));
+                w.write_all(&block)?;
+            }
+        }
+        Ok(())
+    })
 }
 
 /// Reads a `.npy` file of `<f8` values in C order (NPY versions 1.0, 2.0 and 3.0).
@@ -174,6 +193,19 @@ fn parse_shape(s: &str) -> Option<Vec<usize>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rows_write_the_same_file_as_one_slice() {
+        let dir = tempfile::tempdir().unwrap();
+        let data: Vec<f64> = (0..20_000).map(|i| f64::from(i) * 0.25 - 7.0).collect();
+        let (a, b) = (dir.path().join("a.npy"), dir.path().join("b.npy"));
+        write_npy_f64(&a, &[4, 5000], &data).unwrap();
+        write_npy_f64_rows(&b, &[4, 5000], data.chunks(5000)).unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+        assert_eq!(read_npy_f64(&b).unwrap(), (vec![4, 5000], data.clone()));
+        let e = write_npy_f64_rows(&b, &[4, 5001], data.chunks(5000)).unwrap_err();
+        assert!(e.to_string().contains("b.npy"), "{e}");
+    }
 
     #[test]
     fn header_for_2x3_is_exact() {

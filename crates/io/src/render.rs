@@ -46,6 +46,12 @@ pub struct FieldView<'a> {
     pub width: usize,
     /// Number of rows of the map.
     pub height: usize,
+    /// Elements from one row to the next in the slices below: `width` for row-major
+    /// arrays, more for padded storage.
+    pub stride: usize,
+    /// Index of node `(0, 0)` in the slices; node `(x, y)` is at
+    /// `offset + y * stride + x`.
+    pub offset: usize,
     /// `false` = obstacle.
     pub free: &'a [bool],
     /// Scalar field; NaN on obstacles and on free nodes not connected to the target.
@@ -57,6 +63,13 @@ pub struct FieldView<'a> {
     pub target: [f64; 2],
     /// Target radius in map pixels; 0 = a single node.
     pub target_radius: f64,
+}
+
+impl FieldView<'_> {
+    /// The slice index of node `(x, y)`.
+    fn at(&self, x: usize, y: usize) -> usize {
+        self.offset + y * self.stride + x
+    }
 }
 
 /// How to draw a [`FieldView`].
@@ -98,6 +111,24 @@ impl RenderOptions {
             .unwrap_or_else(|| (width.max(height) as f64 / 40.0).max(4.0))
     }
 
+    /// Whether a picture of a `width × height` map can be drawn with these options:
+    /// the errors of [`render_field`] that depend on them (a scale of 0, a picture
+    /// over 30,000 pixels wide or high), so that a caller can refuse them before
+    /// writing anything.
+    pub fn check(&self, width: usize, height: usize) -> Result<(), IoError> {
+        let fail = |reason: String| Err(IoError::Render { reason });
+        if self.scale_for(width, height) == 0 {
+            return fail("scale must be at least 1".into());
+        }
+        let (out_w, out_h) = self.output_size(width, height);
+        if out_w > 30_000 || out_h > 30_000 {
+            return fail(format!(
+                "the picture would be {out_w}×{out_h} pixels; use a smaller scale"
+            ));
+        }
+        Ok(())
+    }
+
     /// Size `(width, height)` in pixels of the picture [`render_field`] makes for a
     /// `width × height` map: `(width·scale + COLORBAR_WIDTH, height·scale)`.
     pub fn output_size(&self, width: usize, height: usize) -> (u64, u64) {
@@ -118,29 +149,18 @@ pub fn field_picture(
     field: &swarmsteer_core::Field<2>,
     opts: &RenderOptions,
 ) -> Result<RgbImage, IoError> {
-    field_picture_of(field, &field.phi_array(), &field.direction_array(), opts)
-}
-
-/// [`field_picture`] with φ and the directions already unpadded (as the arrays
-/// written to `.npy` files).
-///
-/// # Errors
-/// As [`render_field`].
-pub fn field_picture_of(
-    field: &swarmsteer_core::Field<2>,
-    phi: &[f64],
-    direction: &[[f64; 2]],
-    opts: &RenderOptions,
-) -> Result<RgbImage, IoError> {
+    // Straight from the padded storage: no copy of the arrays.
     let grid = field.grid();
+    let layout = grid.layout();
     let [width, height] = grid.shape();
-    let free = grid.layout().unpad_array(grid.free_padded());
     let view = FieldView {
         width,
         height,
-        free: &free,
-        phi,
-        direction,
+        stride: layout.strides[1],
+        offset: layout.index([0, 0]),
+        free: grid.free_padded(),
+        phi: field.padded_phi(),
+        direction: field.padded_direction(),
         target: field.target().position,
         target_radius: field.target().radius,
     };
@@ -156,48 +176,55 @@ pub fn field_picture_of(
 /// a red ring with a dot, and a colour bar ([`COLORBAR_WIDTH`] px, low at the bottom)
 /// on the right.
 ///
-/// Errors if the map is empty, a slice length differs from `width * height`, the
-/// scale is 0, or the picture would be too large.
+/// Errors if the map is empty, a slice is too short for `width`, `height`, `stride`
+/// and `offset` (or `stride < width`), the scale is 0, or the picture would be too
+/// large.
 pub fn render_field(view: &FieldView, opts: &RenderOptions) -> Result<RgbImage, IoError> {
     let (w, h) = (view.width, view.height);
     let fail = |reason: String| Err(IoError::Render { reason });
     if w == 0 || h == 0 {
         return fail(format!("the map is empty ({w}×{h})"));
     }
-    let n = w.checked_mul(h).ok_or_else(|| IoError::Render {
-        reason: "map too large".into(),
-    })?;
+    if view.stride < w {
+        return fail(format!(
+            "the row stride {} is less than the width {w}",
+            view.stride
+        ));
+    }
+    let n = (h - 1)
+        .checked_mul(view.stride)
+        .and_then(|v| v.checked_add(view.offset + w))
+        .ok_or_else(|| IoError::Render {
+            reason: "map too large".into(),
+        })?;
     for (name, len) in [
         ("free", view.free.len()),
         ("phi", view.phi.len()),
         ("direction", view.direction.len()),
     ] {
-        if len != n {
+        if len < n {
             return fail(format!(
-                "'{name}' has {len} values but the map is {w}×{h} = {n}"
+                "'{name}' has {len} values but the map ({w}×{h}, stride {}, offset {}) needs {n}",
+                view.stride, view.offset
             ));
         }
     }
+    opts.check(w, h)?;
     let s = opts.scale_for(w, h);
-    if s == 0 {
-        return fail("scale must be at least 1".into());
-    }
     let (out_w, out_h) = opts.output_size(w, h);
-    if out_w > 30_000 || out_h > 30_000 {
-        return fail(format!(
-            "the picture would be {out_w}×{out_h} pixels; use a smaller scale"
-        ));
-    }
     let (out_w, out_h) = (out_w as u32, out_h as u32);
     let map_w = w as u32 * s;
 
     let finite = |i: usize| view.free[i] && view.phi[i].is_finite();
-    let (lo, hi) = (0..n)
+    let (lo, hi) = (0..h)
+        .into_par_iter()
+        .flat_map_iter(|y| (0..w).map(move |x| view.at(x, y)))
         .filter(|&i| finite(i))
-        .map(|i| view.phi[i])
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-            (lo.min(v), hi.max(v))
-        });
+        .map(|i| (view.phi[i], view.phi[i]))
+        .reduce(
+            || (f64::INFINITY, f64::NEG_INFINITY),
+            |(lo, hi), (a, b)| (lo.min(a), hi.max(b)),
+        );
     let range = hi - lo;
     let normalise = |v: f64| if range > 0.0 { (v - lo) / range } else { 0.0 };
 
@@ -218,11 +245,14 @@ pub fn render_field(view: &FieldView, opts: &RenderOptions) -> Result<RgbImage, 
             let fy = (my - y0 as f64).clamp(0.0, 1.0);
             for px in 0..map_w {
                 let nx = (px / s) as usize;
-                let i = ny * w + nx;
+                let i = view.at(nx, ny);
                 let colour = if !view.free[i] {
                     OBSTACLE_COLOUR
                 } else if !view.phi[i].is_finite() {
                     UNREACHABLE_COLOUR
+                } else if s == 1 {
+                    // One pixel per node: the bilinear weights below would be (1, 0, 0, 0).
+                    colormap(normalise(view.phi[i]))
                 } else {
                     let mx = (f64::from(px) + 0.5) / sf - 0.5;
                     let x0 = (mx.floor().max(0.0) as usize).min(w - 1);
@@ -236,7 +266,7 @@ pub fn render_field(view: &FieldView, opts: &RenderOptions) -> Result<RgbImage, 
                         (x0, y1, (1.0 - fx) * fy),
                         (x1, y1, fx * fy),
                     ] {
-                        let j = y * w + x;
+                        let j = view.at(x, y);
                         if wt > 0.0 && finite(j) {
                             sum += wt * view.phi[j];
                             weight += wt;
@@ -263,7 +293,13 @@ pub fn render_field(view: &FieldView, opts: &RenderOptions) -> Result<RgbImage, 
         let levels: Vec<f64> = (1..=opts.isocurves)
             .map(|k| lo + range * k as f64 / (opts.isocurves + 1) as f64)
             .collect();
-        for [a, b] in isocurves_at_levels(w, h, view.phi, &levels) {
+        let rows = isocurve::Rows {
+            width: w,
+            height: h,
+            stride: view.stride,
+            offset: view.offset,
+        };
+        for [a, b] in isocurve::isocurves_in(rows, view.phi, &levels) {
             layer.line(to_out(a), to_out(b), line_w);
         }
         layer.composite(&mut img, ISO_COLOUR, ISO_OPACITY);
@@ -283,7 +319,7 @@ pub fn render_field(view: &FieldView, opts: &RenderOptions) -> Result<RgbImage, 
             let mut gx = spacing / 2.0;
             while gx < w as f64 {
                 let (nx, ny) = (gx.floor() as usize, gy.floor() as usize);
-                let i = ny * w + nx;
+                let i = view.at(nx, ny);
                 let [ux, uy] = view.direction[i];
                 let norm = ux.hypot(uy);
                 if view.free[i] && norm.is_finite() && norm > 1e-12 {

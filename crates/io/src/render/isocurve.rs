@@ -1,5 +1,7 @@
 //! Isocurves by marching squares.
 
+use rayon::prelude::*;
+
 /// A line segment `[start, end]`, each point `[x, y]` in map coordinates
 /// (node `(x, y)` sits at integer coordinates).
 pub type Segment = [[f64; 2]; 2];
@@ -25,34 +27,70 @@ pub fn isocurves_at_levels(
     phi: &[f64],
     levels: &[f64],
 ) -> Vec<Segment> {
-    let mut out = Vec::new();
+    if phi.len() != width * height {
+        return Vec::new();
+    }
+    let rows = Rows {
+        width,
+        height,
+        stride: width,
+        offset: 0,
+    };
+    isocurves_in(rows, phi, levels)
+}
+
+/// Where the rows of a grid lie in a slice: node `(x, y)` is at
+/// `offset + y * stride + x`.
+#[derive(Clone, Copy)]
+pub(crate) struct Rows {
+    pub width: usize,
+    pub height: usize,
+    pub stride: usize,
+    pub offset: usize,
+}
+
+/// [`isocurves_at_levels`] over a grid laid out as `rows` in `phi` (which must hold
+/// every node of it).
+pub(crate) fn isocurves_in(rows: Rows, phi: &[f64], levels: &[f64]) -> Vec<Segment> {
+    let Rows {
+        width,
+        height,
+        stride,
+        offset,
+    } = rows;
     let mut levels: Vec<f64> = levels.iter().copied().filter(|l| l.is_finite()).collect();
     levels.sort_by(f64::total_cmp);
-    if phi.len() != width * height || width < 2 || height < 2 || levels.is_empty() {
-        return out;
+    if width < 2 || height < 2 || levels.is_empty() {
+        return Vec::new();
     }
-    for y in 0..height - 1 {
-        for x in 0..width - 1 {
-            // Corners clockwise from top-left: a (x,y), b (x+1,y), c (x+1,y+1), d (x,y+1).
-            let v = [
-                phi[y * width + x],
-                phi[y * width + x + 1],
-                phi[(y + 1) * width + x + 1],
-                phi[(y + 1) * width + x],
-            ];
-            if v.iter().any(|p| !p.is_finite()) {
-                continue;
+    // Rows of cells in parallel, collected in row order.
+    (0..height - 1)
+        .into_par_iter()
+        .flat_map_iter(|y| {
+            let (top, bottom) = (offset + y * stride, offset + (y + 1) * stride);
+            let mut out = Vec::new();
+            for x in 0..width - 1 {
+                // Corners clockwise from top-left: a (x,y), b (x+1,y), c (x+1,y+1), d (x,y+1).
+                let v = [
+                    phi[top + x],
+                    phi[top + x + 1],
+                    phi[bottom + x + 1],
+                    phi[bottom + x],
+                ];
+                if v.iter().any(|p| !p.is_finite()) {
+                    continue;
+                }
+                let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                // A level crosses the cell when some corner is above it and some is not.
+                let first = levels.partition_point(|&l| l < lo);
+                for &level in levels[first..].iter().take_while(|&&l| l < hi) {
+                    cell_segments([x as f64, y as f64], v, level, &mut out);
+                }
             }
-            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            // A level crosses the cell when some corner is above it and some is not.
-            let first = levels.partition_point(|&l| l < lo);
-            for &level in levels[first..].iter().take_while(|&&l| l < hi) {
-                cell_segments([x as f64, y as f64], v, level, &mut out);
-            }
-        }
-    }
-    out
+            out
+        })
+        .collect()
 }
 
 /// The pieces of the isocurve `level` in the cell with top-left corner `at` and

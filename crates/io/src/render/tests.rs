@@ -55,6 +55,8 @@ impl Synthetic {
         FieldView {
             width: self.w,
             height: self.h,
+            stride: self.w,
+            offset: 0,
             free: &self.free,
             phi: &self.phi,
             direction: &self.dir,
@@ -180,6 +182,8 @@ fn flat_field_and_all_nan_do_not_panic() {
         let view = FieldView {
             width: w,
             height: h,
+            stride: w,
+            offset: 0,
             free: &free,
             phi: &phi,
             direction: &dir,
@@ -216,6 +220,8 @@ fn bad_input_is_an_error() {
     let empty = FieldView {
         width: 0,
         height: 0,
+        stride: 0,
+        offset: 0,
         free: &[],
         phi: &[],
         direction: &[],
@@ -236,4 +242,51 @@ fn save_png_round_trip() {
     assert_eq!(back, img);
     let e = save_png(&dir.path().join("no/such/dir/x.png"), &img).unwrap_err();
     assert!(e.to_string().contains("x.png"), "{e}");
+}
+
+/// A view into padded storage (rows `stride` apart, junk in the padding) draws the
+/// same picture as the row-major arrays, at scale 1 and scaled up.
+#[test]
+fn padded_storage_draws_like_row_major() {
+    let f = Synthetic::new(37, 23);
+    let (pad, stride) = (2, 37 + 5);
+    let len = (23 + 2 * pad) * stride;
+    let mut free = vec![true; len];
+    let mut phi = vec![-1e9; len];
+    let mut dir = vec![[7.0, 7.0]; len];
+    let offset = pad * stride + pad;
+    for y in 0..f.h {
+        for x in 0..f.w {
+            let (i, j) = (y * f.w + x, offset + y * stride + x);
+            (free[j], phi[j], dir[j]) = (f.free[i], f.phi[i], f.dir[i]);
+        }
+    }
+    let padded = FieldView {
+        stride,
+        offset,
+        free: &free,
+        phi: &phi,
+        direction: &dir,
+        ..f.view()
+    };
+    for scale in [1, 3] {
+        let opts = RenderOptions {
+            scale: Some(scale),
+            arrow_spacing: Some(4.0),
+            ..RenderOptions::default()
+        };
+        let a = render_field(&f.view(), &opts).unwrap();
+        assert_eq!(render_field(&padded, &opts).unwrap(), a, "scale {scale}");
+    }
+    let too_narrow = FieldView {
+        stride: f.w - 1,
+        ..f.view()
+    };
+    let e = render_field(&too_narrow, &RenderOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("stride"), "{e}");
+    let short = FieldView {
+        offset: 1,
+        ..f.view()
+    };
+    assert!(render_field(&short, &RenderOptions::default()).is_err());
 }
