@@ -79,7 +79,9 @@ pub fn geodesic_distance<const D: usize>(grid: &Grid<D>, sources: &[usize]) -> V
     let free = grid.free_padded();
     let moves = moves(grid);
     let max_len = moves.iter().map(|m| m.length).fold(1.0, f64::max);
-    let n_buckets = max_len.ceil() as usize + 1;
+    // A power of two, so that the bucket of a distance is a mask, not a division.
+    let n_buckets = (max_len.ceil() as usize + 1).next_power_of_two();
+    let wrap = n_buckets - 1;
     // Obstacles start at −∞ so that no relaxation can ever reach them (one load fewer
     // per relaxation); they are set back to UNREACHABLE at the end.
     let mut dist: Vec<f64> = free
@@ -98,7 +100,7 @@ pub fn geodesic_distance<const D: usize>(grid: &Grid<D>, sources: &[usize]) -> V
     }
     let mut k = 0usize;
     while queued > 0 {
-        let slot = k % n_buckets;
+        let slot = k & wrap;
         let bucket = std::mem::take(&mut buckets[slot]);
         queued -= bucket.len();
         for &u in &bucket {
@@ -113,7 +115,7 @@ pub fn geodesic_distance<const D: usize>(grid: &Grid<D>, sources: &[usize]) -> V
                 let nd = du + m.length;
                 if nd < dist[v] && m.via.iter().all(|&o| free[(u as isize + o) as usize]) {
                     dist[v] = nd;
-                    buckets[nd as usize % n_buckets].push(v as u32);
+                    buckets[nd as usize & wrap].push(v as u32);
                     queued += 1;
                 }
             }

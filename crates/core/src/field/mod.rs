@@ -510,6 +510,17 @@ impl<const D: usize> Field<D> {
                 .is_some_and(|c| self.is_target_node(c))
     }
 
+    /// φ in the grid's padded storage ([`Grid::layout`](crate::Grid::layout)), to be
+    /// read without a copy; interior nodes as in [`phi_array`](Self::phi_array).
+    pub fn padded_phi(&self) -> &[f64] {
+        &self.phi
+    }
+
+    /// The directions in the grid's padded storage, as [`padded_phi`](Self::padded_phi).
+    pub fn padded_direction(&self) -> &[[f64; D]] {
+        &self.direction
+    }
+
     /// φ as a row-major array of the map (NaN on obstacles and unreachable nodes).
     pub fn phi_array(&self) -> Vec<f64> {
         self.grid.layout().unpad_array(&self.phi)

@@ -354,8 +354,48 @@ fn prolong_add<const D: usize>(fine: &Level<D>, coarse: &Level<D>, xc: &[f64], x
         });
 }
 
+/// The nodes whose being unknowns decides a coarse stencil of a constant fine
+/// stencil of radius `rf`: the fine nodes within `rf + 1` of the child `2I` and the
+/// coarse nodes of the coarse stencil, as linear offsets, one bit each of a key.
+struct Neighbourhood {
+    fine: Vec<isize>,
+    coarse: Vec<isize>,
+}
+
+impl Neighbourhood {
+    /// `None` when the pattern has more than 128 nodes.
+    fn new<const D: usize>(fine: &Level<D>, coarse_offsets: &[isize], rf: isize) -> Option<Self> {
+        let fine_offsets: Vec<isize> = box_offsets::<D>(rf + 1)
+            .into_iter()
+            .map(|o| fine.layout.offset(o))
+            .collect();
+        (fine_offsets.len() + coarse_offsets.len() <= 128).then(|| Self {
+            fine: fine_offsets,
+            coarse: coarse_offsets.to_vec(),
+        })
+    }
+
+    /// The pattern of unknowns around coarse node `ci` whose child `2I` is `f0`.
+    fn key(&self, fine_mask: &[bool], coarse_mask: &[bool], ci: usize, f0: isize) -> u128 {
+        let fine = self.fine.iter().map(|&o| fine_mask[(f0 + o) as usize]);
+        let coarse = self
+            .coarse
+            .iter()
+            .map(|&o| coarse_mask[(ci as isize + o) as usize]);
+        fine.chain(coarse)
+            .enumerate()
+            .fold(0, |key, (b, m)| key | (u128::from(m) << b))
+    }
+}
+
 /// The Galerkin coarse level `Pᵀ A P` of `fine`.
 pub(crate) fn galerkin<const D: usize>(fine: &Level<D>) -> Level<D> {
+    galerkin_by(fine, true)
+}
+
+/// [`galerkin`], computing each stencil pattern of a constant fine stencil once when
+/// `patterns` (else node by node; the result is the same, bit for bit).
+fn galerkin_by<const D: usize>(fine: &Level<D>, patterns: bool) -> Level<D> {
     let fl = &fine.layout;
     let shape = fl.shape.map(|n| n.div_ceil(2));
     let cl = Layout::new(shape, fl.pad);
@@ -401,40 +441,116 @@ pub(crate) fn galerkin<const D: usize>(fine: &Level<D>) -> Level<D> {
                 .collect()
         })
         .collect();
-    let mut coefs = vec![0.0; cl.len * kc];
-    let rl = cl.row_len();
-    coefs
-        .par_chunks_mut(rl * kc)
-        .enumerate()
-        .for_each(|(q, rowc)| {
-            let Some(c) = cl.interior_row(q) else { return };
-            let fbase = fine_row_base(fl, c);
-            for xi in 0..cl.shape[0] {
-                let ci = q * rl + cl.pad + xi;
-                if !mask[ci] {
+    // Flattened: the pairs of child `ki` and fine entry `e` are
+    // `pairs[starts[ki * ne + e]..starts[ki * ne + e + 1]]`.
+    let ne = fine.offsets.len();
+    let mut starts = vec![0];
+    let mut pairs: Vec<(usize, f64)> = Vec::new();
+    for per_child in &table {
+        for per_entry in per_child {
+            pairs.extend_from_slice(per_entry);
+            starts.push(pairs.len());
+        }
+    }
+    let constant = match &fine.coefs {
+        Coefs::Const(c) => Some(c.as_slice()),
+        Coefs::Stored(_) => None,
+    };
+    // The coarse stencil of the unknown `ci`, whose child `2I` is fine node `f0`,
+    // into `acc` (zeroed).
+    let stencil_of = |ci: usize, f0: isize, acc: &mut [f64]| {
+        for (ki, (_, ooff, _)) in kids.iter().enumerate() {
+            let i = (f0 + ooff) as usize;
+            if !fine.mask[i] {
+                continue;
+            }
+            for (e, &off) in fine.offsets.iter().enumerate() {
+                if !fine.mask[(i as isize + off) as usize] {
                     continue;
                 }
-                let acc = &mut rowc[(cl.pad + xi) * kc..(cl.pad + xi + 1) * kc];
-                let f0 = (fbase + 2 * xi) as isize;
-                for (ki, (_, ooff, _)) in kids.iter().enumerate() {
-                    let i = (f0 + ooff) as usize;
-                    if !fine.mask[i] {
-                        continue;
-                    }
-                    for (e, &off) in fine.offsets.iter().enumerate() {
-                        let a = fine.coef(i, e);
-                        if a == 0.0 || !fine.mask[(i as isize + off) as usize] {
-                            continue;
-                        }
-                        for &(jc, w) in &table[ki][e] {
-                            if mask[(ci as isize + coffsets[jc]) as usize] {
-                                acc[jc] += w * a;
-                            }
-                        }
-                    }
+                let a = constant.map_or_else(|| fine.coef(i, e), |c| c[e]);
+                if a == 0.0 {
+                    continue;
+                }
+                let k = ki * ne + e;
+                for &(jc, w) in &pairs[starts[k]..starts[k + 1]] {
+                    acc[jc] += w * a;
                 }
             }
-        });
+        }
+        // Couplings to coarse nodes that are not unknowns are dropped (summed above
+        // without a test in the inner loop, which costs less).
+        for (a, &o) in acc.iter_mut().zip(&coffsets) {
+            if !mask[(ci as isize + o) as usize] {
+                *a = 0.0;
+            }
+        }
+    };
+    let rl = cl.row_len();
+    // Every coarse unknown as (coarse index, fine index of its child 2I), row by row.
+    let unknowns_of_row = |q: usize| {
+        let fbase = cl.interior_row(q).map(|c| fine_row_base(fl, c));
+        let (mask, pad) = (&mask, cl.pad);
+        (0..cl.shape[0]).filter_map(move |xi| {
+            let ci = q * rl + pad + xi;
+            let f0 = (fbase? + 2 * xi) as isize;
+            mask[ci].then_some((ci, f0))
+        })
+    };
+    let mut coefs = vec![0.0; cl.len * kc];
+    let hood = patterns
+        .then(|| Neighbourhood::new(fine, &coffsets, rf))
+        .flatten();
+    match (constant, hood) {
+        (Some(_), Some(hood)) => {
+            // A constant fine stencil: the coarse stencil depends only on which nearby
+            // fine and coarse nodes are unknowns, and a map has few such patterns, so
+            // each is computed once (at its first node, so the result is the same).
+            let keys: Vec<Vec<(usize, u128)>> = (0..cl.len / rl)
+                .into_par_iter()
+                .map(|q| {
+                    unknowns_of_row(q)
+                        .map(|(ci, f0)| (ci, hood.key(&fine.mask, &mask, ci, f0)))
+                        .collect()
+                })
+                .collect();
+            let mut first: std::collections::HashMap<u128, usize> = Default::default();
+            let mut patterns: Vec<(usize, isize)> = Vec::new();
+            let mut id = vec![u32::MAX; cl.len];
+            for (q, row) in keys.iter().enumerate() {
+                for (k, &(ci, key)) in row.iter().enumerate() {
+                    let next = patterns.len();
+                    let p = *first.entry(key).or_insert(next);
+                    if p == next {
+                        let f0 = unknowns_of_row(q).nth(k).expect("the same row").1;
+                        patterns.push((ci, f0));
+                    }
+                    id[ci] = p as u32;
+                }
+            }
+            let mut table = vec![0.0; patterns.len() * kc];
+            table
+                .par_chunks_mut(kc)
+                .zip(&patterns)
+                .for_each(|(acc, &(ci, f0))| stencil_of(ci, f0, acc));
+            coefs
+                .par_chunks_mut(kc)
+                .zip(id.par_iter())
+                .filter(|(_, p)| **p != u32::MAX)
+                .for_each(|(acc, &p)| {
+                    acc.copy_from_slice(&table[p as usize * kc..][..kc]);
+                });
+        }
+        _ => coefs
+            .par_chunks_mut(rl * kc)
+            .enumerate()
+            .for_each(|(q, rowc)| {
+                for (ci, f0) in unknowns_of_row(q) {
+                    let x = ci - q * rl;
+                    stencil_of(ci, f0, &mut rowc[x * kc..(x + 1) * kc]);
+                }
+            }),
+    }
     let centre = ccoords
         .iter()
         .position(|o| o.iter().all(|&c| c == 0))
@@ -488,5 +604,47 @@ pub(crate) fn galerkin<const D: usize>(fine: &Level<D>) -> Level<D> {
         coefs: Coefs::Stored(stored),
         dinv,
         lmax: 2.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::stencil::Stencil;
+
+    /// Coarse levels made pattern by pattern equal those made node by node, for both
+    /// operators, on a mask with round obstacles, a thin wall and a ragged edge.
+    #[test]
+    fn stencil_patterns_give_the_node_by_node_coarse_levels() {
+        let (w, h) = (61, 47);
+        let layout = Layout::new([w, h], 3);
+        let mut mask = vec![false; layout.len];
+        for y in 0..h {
+            for x in 0..w {
+                let (fx, fy) = (x as f64, y as f64);
+                let obstacle = (fx - 20.0).hypot(fy - 15.0) < 7.5
+                    || (fx - 44.0).hypot(fy - 31.0) < 4.2
+                    || (x == 33 && y > 5 && y < 40)
+                    || (x + 2 * y) % 23 == 0 && x > 50;
+                mask[layout.index([x, y])] = !obstacle && x > 1 && y > 1 && x < w - 2;
+            }
+        }
+        for stencil in [Stencil::laplacian(), Stencil::biharmonic()] {
+            let fine = Level::constant(layout.clone(), mask.clone(), &stencil);
+            let (a, b) = (galerkin_by(&fine, true), galerkin_by(&fine, false));
+            let (Coefs::Stored(sa), Coefs::Stored(sb)) = (&a.coefs, &b.coefs) else {
+                panic!("coarse levels store their coefficients");
+            };
+            assert!(sa.coefs.iter().any(|&c| c != 0.0));
+            assert_eq!(sa.coefs, sb.coefs);
+            assert_eq!(a.dinv, b.dinv);
+            assert_eq!(a.mask, b.mask);
+            // A second level from stored coefficients takes the node-by-node path.
+            let (c, d) = (galerkin_by(&a, true), galerkin_by(&b, false));
+            let (Coefs::Stored(sc), Coefs::Stored(sd)) = (&c.coefs, &d.coefs) else {
+                panic!("coarse levels store their coefficients");
+            };
+            assert_eq!(sc.coefs, sd.coefs);
+        }
     }
 }
