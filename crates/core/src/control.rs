@@ -4,7 +4,9 @@
 //! A [`Controller`] is what a tracking loop talks to: it is given the robots'
 //! observed positions (and, when it moves, the target) and answers the direction to
 //! apply now. The policy decides on a thread of its own, so that no answer waits for a
-//! long plan: the controller waits for the policy's answer at most `budget` (and tells
+//! long plan: the controller waits for the policy's answer at most `budget` less a
+//! small margin (a tenth of it, 2 ms at most, for the work after the decision and a
+//! late wake-up of the answering thread) (and tells
 //! a searching policy, through [`StepContext::deadline`](crate::steer::StepContext::deadline), when to stop), and when the
 //! policy is still planning it answers at once — under slide motion with the desired
 //! direction of the robot farthest from the target (the
@@ -46,7 +48,8 @@ pub enum Source {
     /// The policy was still planning: the farthest robot's desired direction (slide
     /// motion), or zero (the grid world).
     Fallback,
-    /// Zero: the field of a new target is being solved, or no robot is left to steer.
+    /// Zero: the field of a new target is being solved, no robot is left to steer, or
+    /// (arrival `continue`) every robot taking part is in the target.
     Hold,
 }
 
@@ -181,6 +184,11 @@ impl<const D: usize> Controller<D> {
             });
         }
         let field = Arc::new(solver.solve(&target)?);
+        if sim.motion == Motion::Slide {
+            // Computed on first use otherwise, by whichever thread comes first, and
+            // the other would wait for it: the first answer would be late.
+            field.grid().wall_normals();
+        }
         let (jobs, job_rx) = mpsc::channel();
         let (reply_tx, replies) = mpsc::channel();
         // The planner leaves one core to the answering thread, so that an answer
@@ -239,7 +247,11 @@ impl<const D: usize> Controller<D> {
         positions: &[[f64; D]],
         target: Option<[f64; D]>,
     ) -> Result<Answer<D>, CoreError> {
-        let deadline = self.budget.map(|b| Instant::now() + b);
+        // The policy's answer is waited for until a little before the budget is
+        // spent, which leaves time for the prediction below and for a late wake-up.
+        let deadline = self
+            .budget
+            .map(|b| Instant::now() + b - (b / 10).min(ANSWER_MARGIN));
         if let Some((i, p)) = positions
             .iter()
             .enumerate()
@@ -275,7 +287,9 @@ impl<const D: usize> Controller<D> {
         };
         let taking_part: Vec<(usize, [f64; D])> =
             agents.iter().map(|a| (a.index, a.position)).collect();
-        if self.solving.is_none() && !agents.is_empty() {
+        // Under `continue` a swarm that is all in the target is kept there.
+        let home = self.sim.arrival == Arrival::Continue && arrived == agents.len();
+        if self.solving.is_none() && !agents.is_empty() && !home {
             let fallback = self.fallback(&agents);
             (answer.direction, answer.source) = match self.decide(agents, deadline)? {
                 Some(u) => (u, Source::Policy),
@@ -481,6 +495,10 @@ impl<const D: usize> Controller<D> {
         }
     }
 }
+
+/// How long before the budget is spent the controller stops waiting for the policy
+/// (a tenth of the budget when that is less).
+const ANSWER_MARGIN: Duration = Duration::from_millis(2);
 
 /// How long before the answer is due a searching policy is asked to stop.
 const SEARCH_MARGIN: Duration = Duration::from_millis(2);

@@ -307,3 +307,39 @@ fn coordinates_far_outside_any_map_are_nowhere_not_a_crash() {
         let _ = roll.step(p, [1.0, 0.0], 1.0);
     }
 }
+
+/// Under `continue`, a swarm that is all in the target is held there rather than
+/// steered out of it; one robot outside and the policy steers again.
+#[test]
+fn a_swarm_all_in_the_target_is_held_under_continue() {
+    let (solver, target, _) = vessel(1);
+    let sim = SimParams {
+        arrival: Arrival::Continue,
+        ..SimParams::default()
+    };
+    let field = solver.solve(&target).unwrap();
+    let [x, y] = target.position;
+    let inside: Vec<[f64; 2]> = [[0.0, 0.0], [2.0, 0.0], [0.0, 2.0], [-2.0, -1.0]]
+        .iter()
+        .map(|d| [x + d[0], y + d[1]])
+        .filter(|&p| field.has_arrived(p))
+        .collect();
+    assert!(inside.len() >= 2, "robots inside the target: {inside:?}");
+    let policy = PolicySpec::from_name("critical")
+        .unwrap()
+        .build::<2>()
+        .unwrap();
+    let mut c = Controller::new(solver, target, policy, sim, None).unwrap();
+    for _ in 0..3 {
+        let a = c.answer(&inside, None).unwrap();
+        assert_eq!((a.direction, a.source), ([0.0; 2], Source::Hold));
+        assert_eq!(a.arrived, inside.len());
+    }
+    let m = maps::vessel(100, 1).unwrap();
+    let far = m.robots_uniform(50, 1, m.target_radius);
+    let mut swarm = inside.clone();
+    swarm.extend(far.iter().copied().find(|&p| !field.has_arrived(p)));
+    let a = c.answer(&swarm, None).unwrap();
+    assert_eq!(a.source, Source::Policy);
+    assert_ne!(a.direction, [0.0; 2]);
+}
