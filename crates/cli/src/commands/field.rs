@@ -9,7 +9,9 @@ use swarmsteer_core::field::reach_fraction;
 use swarmsteer_core::{
     Boundary, Field, FieldParams, FieldSolver, FieldStats, Grid2, Pde, Sampling, Target,
 };
-use swarmsteer_io::{LoadOptions, RenderOptions, load_map, save_png, write_npy_f64};
+use swarmsteer_io::{
+    LoadOptions, RenderOptions, load_map, save_png, write_npy_f64, write_npy_f64_rows,
+};
 
 use crate::cli::{FieldArgs, FieldOptions, MapArgs};
 use crate::output::OutputDir;
@@ -225,56 +227,53 @@ pub fn write_outputs(
     which: Outputs,
 ) -> Result<Vec<String>> {
     let [w, h] = field.grid().shape();
-    // The picture needs φ and the directions even when their files are not asked for.
-    let phi = (which.phi || which.png).then(|| field.phi_array());
-    let dir = (which.direction || which.png).then(|| field.direction_array());
-    // Everything that can fail for a reason other than the disk comes first, so a
+    // Everything that can fail for a reason other than the disk is checked first, so a
     // bad option writes nothing; each file is then written whole or not at all.
-    let img = match (which.png, &phi, &dir) {
-        (true, Some(phi), Some(dir)) => Some(picture(field, phi, dir, render)?),
-        _ => None,
-    };
+    if which.png {
+        render.check(w, h)?;
+    }
     out.create()?;
-    // Two at a time: encoding the picture and the largest array overlap the rest.
-    let (first, second) = rayon::join(
-        || -> Result<(), swarmsteer_io::IoError> {
-            if let (true, Some(dir)) = (which.direction, &dir) {
-                let flat: Vec<f64> = dir.iter().flatten().copied().collect();
-                write_npy_f64(&out.file("direction.npy"), &[h, w, 2], &flat)?;
-            }
-            if which.distance {
-                write_npy_f64(&out.file("distance.npy"), &[h, w], &field.distance_array())?;
-            }
-            Ok(())
-        },
-        || -> Result<(), swarmsteer_io::IoError> {
-            if let Some(img) = &img {
-                save_png(&out.file("field.png"), img)?;
-            }
-            if let (true, Some(phi)) = (which.phi, &phi) {
-                write_npy_f64(&out.file("phi.npy"), &[h, w], phi)?;
-            }
-            Ok(())
-        },
-    );
-    first?;
-    second?;
+    let layout = field.grid().layout();
+    // The arrays' rows straight from the field's padded storage.
+    let row = |y: usize| layout.index([0, y])..layout.index([0, y]) + w;
+    let phi_rows = (0..h).map(|y| &field.padded_phi()[row(y)]);
+    let direction_rows = (0..h).map(|y| field.padded_direction()[row(y)].as_flattened());
+    // One thread per file, so that encoding, copying and the system's writing overlap.
+    let results: Vec<std::result::Result<(), swarmsteer_io::IoError>> = std::thread::scope(|s| {
+        let mut writers = Vec::new();
+        if which.png {
+            // Drawn while the arrays are written.
+            writers.push(s.spawn(|| {
+                let img = swarmsteer_io::field_picture(field, render)?;
+                save_png(&out.file("field.png"), &img)
+            }));
+        }
+        if which.phi {
+            writers.push(s.spawn(|| write_npy_f64_rows(&out.file("phi.npy"), &[h, w], phi_rows)));
+        }
+        if which.direction {
+            writers.push(s.spawn(|| {
+                write_npy_f64_rows(&out.file("direction.npy"), &[h, w, 2], direction_rows)
+            }));
+        }
+        if which.distance {
+            writers.push(s.spawn(|| {
+                write_npy_f64(&out.file("distance.npy"), &[h, w], &field.distance_array())
+            }));
+        }
+        writers
+            .into_iter()
+            .map(|t| t.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
+    });
+    for r in results {
+        r?;
+    }
     Ok(which
         .files()
         .iter()
         .map(|f| out.file(f).display().to_string())
         .collect())
-}
-
-/// The field picture of `field` (φ and directions as returned by its `*_array`
-/// methods, passed in so that callers who already have them do not recompute).
-pub fn picture(
-    field: &Field<2>,
-    phi: &[f64],
-    dir: &[[f64; 2]],
-    render: &RenderOptions,
-) -> Result<swarmsteer_io::RgbImage> {
-    Ok(swarmsteer_io::field_picture_of(field, phi, dir, render)?)
 }
 
 /// Solve, optionally trace streamlines, write, and report.

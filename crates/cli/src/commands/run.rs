@@ -207,12 +207,7 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
 pub fn write_gif(prep: &Prepared, run: &Simulated, path: &Path) -> Result<()> {
     let [w, h] = prep.field.grid().shape();
     let render = RenderOptions::default();
-    let bg = super::field::picture(
-        &prep.field,
-        &prep.field.phi_array(),
-        &prep.field.direction_array(),
-        &render,
-    )?;
+    let bg = swarmsteer_io::field_picture(&prep.field, &render)?;
     write_swarm_gif(
         path,
         &bg,
