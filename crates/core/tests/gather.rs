@@ -270,3 +270,94 @@ fn no_gathering_beats_the_pair_bound_and_the_pair_table_is_optional() {
         assert!(steps >= pair_bound, "{how} pairs: {steps} < {pair_bound}");
     }
 }
+
+#[test]
+fn an_absorbing_world_drops_the_robots_that_arrive() {
+    let field = field_of(&["........", "........"], [7.0, 0.0], 0.5);
+    let world = CellWorld::new(&field, &evenly_spaced(8)).absorbing(true);
+    assert!(world.absorbs());
+    // Robots at x = 5 and x = 1 of the top row; east twice brings the first in.
+    let mut occ = world.occupied([[5.0, 0.0], [1.0, 0.0], [7.0, 0.0]]);
+    assert_eq!(
+        occ.len(),
+        2,
+        "a robot already inside is not part of the swarm"
+    );
+    let east = (0..world.moves())
+        .find(|&m| world.direction(m) == E)
+        .unwrap();
+    occ = world.step(&occ, east);
+    assert_eq!(occ.len(), 2);
+    occ = world.step(&occ, east);
+    assert_eq!(
+        occ.len(),
+        1,
+        "the robot that reached x = 7 has left the swarm"
+    );
+    assert_eq!(occ.counts, vec![1]);
+    for _ in 0..4 {
+        occ = world.step(&occ, east);
+    }
+    assert!(occ.is_empty() && world.all_in(&occ));
+    // Without absorption robots stay, pressed against the east wall inside.
+    let kept = CellWorld::new(&field, &evenly_spaced(8));
+    let mut occ = kept.occupied([[5.0, 0.0], [1.0, 0.0]]);
+    for _ in 0..6 {
+        occ = kept.step(&occ, east);
+    }
+    assert_eq!(occ.counts, vec![2]);
+}
+
+#[test]
+fn the_slide_world_moves_robots_as_the_rollout_moves_its_cells_centres() {
+    let (field, _) = vessel(1);
+    let params = SimParams::default();
+    let roll = params.rollout(&field);
+    let dirs = evenly_spaced(8);
+    let world = CellWorld::of_rollout(&roll, &dirs);
+    assert!(!world.is_lattice() && world.serves_rollout(&roll, &dirs));
+    let lattice = CellWorld::new(&field, &dirs);
+    assert_eq!(world.cells(), lattice.cells());
+    let mut slid = 0;
+    for c in 0..world.cells() as u32 {
+        let p = world.coords(c).map(|x| x as f64);
+        for (m, &u) in dirs.iter().enumerate() {
+            let want = world.cell_at(roll.step(p, u, 1.0)).unwrap_or(c);
+            assert_eq!(world.next(c, m), want, "cell {c} move {m}");
+            slid += usize::from(world.next(c, m) != lattice.next(c, m));
+        }
+        // Every cell can still be brought home.
+        assert_ne!(world.to_target(c), swarmsteer_core::motion::cells::NONE);
+    }
+    // Sliding along walls moves robots the grid world holds.
+    assert!(slid > 0);
+    // A world for other motion is not reused.
+    let grid = SimParams {
+        motion: Motion::Grid,
+        ..SimParams::default()
+    };
+    assert!(!world.serves_rollout(&grid.rollout(&field), &dirs));
+}
+
+#[test]
+fn gather_brings_a_dispersed_swarm_home_under_slide_motion() {
+    let (field, start) = vessel(48);
+    let mut p = PolicySpec::from_name("gather")
+        .unwrap()
+        .build::<2>()
+        .unwrap();
+    let mut swarm = Swarm::new(&field, start).unwrap();
+    let params = SimParams {
+        max_steps: 3000,
+        ..SimParams::default()
+    };
+    let out = simulate(
+        &field,
+        &mut swarm,
+        Driver::Policy(p.as_mut()),
+        &params,
+        |_, _, _| {},
+    )
+    .unwrap();
+    assert_eq!(out.reached, out.agents, "{} of {}", out.reached, out.agents);
+}

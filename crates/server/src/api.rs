@@ -38,6 +38,7 @@ pub(crate) fn router(shared: App) -> Router {
         .route("/api/reach", get(get_reach))
         .route("/api/plan.csv", get(get_plan))
         .route("/api/scenario.json", get(get_scenario))
+        .route("/api/scenario.toml", get(get_scenario_toml))
         .route("/api/map.csv", get(get_map))
         .route("/api/ws", get(websocket))
         .route("/api/target", post(post_target))
@@ -230,6 +231,18 @@ async fn get_scenario(State(app): State<App>) -> Response {
             let text = serde_json::to_string_pretty(&v).unwrap_or_default();
             download("application/json", "scenario.json", text + "\n")
         }
+        Err(e) => e.into_response(),
+    }
+}
+
+async fn get_scenario_toml(State(app): State<App>) -> Response {
+    let out = with_model(&app, false, |m| match m {
+        Model::Live(l) => l.scenario_toml(),
+        Model::Watch(_) => Err(ServerError::ReadOnly),
+    })
+    .await;
+    match out {
+        Ok(text) => download("application/toml", "scenario.toml", text),
         Err(e) => e.into_response(),
     }
 }

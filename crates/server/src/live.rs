@@ -996,6 +996,47 @@ impl Live {
         }
         doc
     }
+
+    /// The current scenario as a TOML scenario: the keys of
+    /// [`Live::scenario_json`] and what only TOML scenarios hold — the field's
+    /// parameters (`[field]`), the policy with its parameters (`[policy]`) and the
+    /// robot model (`[robots]`) — so that `swarmsteer run` repeats what the page
+    /// shows.
+    pub fn scenario_toml(&self) -> Result<String, ServerError> {
+        let mut doc = self.scenario_json();
+        let extra = [
+            ("field", serde_json::to_value(self.solver.params())),
+            ("policy", serde_json::to_value(&self.spec)),
+            ("robots", serde_json::to_value(self.sim.robots)),
+        ];
+        if let Some(m) = doc.as_object_mut() {
+            for (key, value) in extra {
+                let value =
+                    value.map_err(|e| ServerError::Internal(format!("exporting {key}: {e}")))?;
+                m.insert(key.into(), value);
+            }
+        }
+        drop_nulls(&mut doc);
+        let text = toml::to_string(&doc)
+            .map_err(|e| ServerError::Internal(format!("exporting the scenario: {e}")))?;
+        Ok(format!(
+            "# A swarmsteer scenario exported from the live viewer. Save the map export\n\
+             # ({}) beside it and run: swarmsteer run scenario.toml\n{text}",
+            self.map_file_name()
+        ))
+    }
+}
+
+/// Remove the `null`s of `v` (TOML has none; a missing key means the default).
+fn drop_nulls(v: &mut Value) {
+    match v {
+        Value::Object(m) => {
+            m.retain(|_, x| !x.is_null());
+            m.values_mut().for_each(drop_nulls);
+        }
+        Value::Array(a) => a.iter_mut().for_each(drop_nulls),
+        _ => {}
+    }
 }
 
 /// A scenario for a bare map (an image or a CSV grid, read with the default
@@ -1272,5 +1313,32 @@ mod tests {
         let frame = frame::decode(&live.frame()).unwrap();
         assert_eq!(frame.0.step, 30);
         assert_eq!(frame.1.len(), 12);
+    }
+
+    #[test]
+    fn the_toml_export_keeps_the_policy_the_field_and_the_robots() {
+        let mut live = branch(12);
+        live.set_policy("mean-shift").unwrap();
+        live.apply(&Settings {
+            noise: Some(0.25),
+            ..Settings::default()
+        })
+        .unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join(live.map_file_name()), live.map_csv()).unwrap();
+        let path = dir.path().join("scenario.toml");
+        let text = live.scenario_toml().unwrap();
+        assert!(text.starts_with("# A swarmsteer scenario"), "{text}");
+        std::fs::write(&path, &text).unwrap();
+        let scenario = swarmsteer_io::scenario::load(&path).unwrap();
+        assert_eq!(scenario.policy.as_ref(), Some(&live.spec));
+        assert_eq!(&scenario.field, live.solver.params());
+        assert_eq!(scenario.sim.noise, 0.25);
+        let (robots, _) = scenario.robots.resolve(None, &path).unwrap();
+        assert_eq!(robots, live.sim().robots);
+        assert_eq!(scenario.target.position, live.field().target().position);
+        // The same scenario runs: the export is a complete scenario file.
+        let prepared = prepare(scenario, 1 << 32).unwrap();
+        assert_eq!(prepared.start.len(), 12);
     }
 }

@@ -14,7 +14,10 @@ use std::collections::VecDeque;
 use crate::field::Field;
 use crate::layout::Layout;
 
+use rayon::prelude::*;
+
 use super::grid::lattice_step;
+use super::{Motion, RobotModel, Rollout};
 
 mod pairs;
 
@@ -37,6 +40,15 @@ pub struct CellWorld<const D: usize> {
     in_target: Vec<bool>,
     /// The target this world was built for (position, radius), to notice a new one.
     key: ([f64; D], f64),
+    /// Whether robots that reach the target leave the swarm (`absorb` arrival).
+    absorb: bool,
+    /// `back[back_start[d]..back_start[d + 1]]`: the cells with a move onto `d`
+    /// (other than `d` itself), for breadth-first searches backwards.
+    back_start: Vec<u32>,
+    back: Vec<u32>,
+    /// The motion the moves were made with: `None` for lattice steps (grid motion),
+    /// else the rollout's speed and robot response (slide motion).
+    model: Option<(f64, RobotModel)>,
 }
 
 /// Occupied cells, sorted and distinct, with the number of robots on each.
@@ -80,10 +92,48 @@ impl Occupied {
 
 impl<const D: usize> CellWorld<D> {
     /// The automaton of `field`'s map under the actuator `directions` (unit vectors;
-    /// each becomes its nearest lattice step, see [`lattice_step`]).
+    /// each becomes its nearest lattice step, see [`lattice_step`]): the grid world.
     pub fn new(field: &Field<D>, directions: &[[f64; D]]) -> Self {
-        let grid = field.grid();
-        let layout = grid.layout().clone();
+        let steps: Vec<[isize; D]> = directions
+            .iter()
+            .map(|&u| lattice_step(u).map(|x| x as isize))
+            .collect();
+        Self::build(field, directions, None, |world, at, m| {
+            let mut n = at;
+            for k in 0..D {
+                n[k] += steps[m][k];
+            }
+            world.cell_of_coords(n)
+        })
+    }
+
+    /// The automaton of the motion `rollout` moves robots with: under grid motion
+    /// the grid world of [`CellWorld::new`]; under slide motion a robot on a cell
+    /// moves from the cell's centre by one step of `rollout` (its speed, response
+    /// and sliding along the walls) to the cell nearest to where it ends. That is an
+    /// approximation of continuous motion (a robot is rounded to its cell every
+    /// step), good enough to plan with when the plan is checked against the robots
+    /// as they really are.
+    pub fn of_rollout(rollout: &Rollout<'_, D>, directions: &[[f64; D]]) -> Self {
+        if rollout.motion == Motion::Grid {
+            return Self::new(rollout.field, directions);
+        }
+        let model = Some((rollout.speed, rollout.robots));
+        Self::build(rollout.field, directions, model, |world, at, m| {
+            let p = at.map(|x| x as f64);
+            world.cell_at(rollout.step(p, directions[m], 1.0))
+        })
+    }
+
+    /// The cells of `field`, their moves under `next_of(world, cell coords, move)`
+    /// (`None`: the robot stays), the target cells and the step counts into them.
+    fn build(
+        field: &Field<D>,
+        directions: &[[f64; D]],
+        model: Option<(f64, RobotModel)>,
+        next_of: impl Fn(&Self, [isize; D], usize) -> Option<u32> + Sync,
+    ) -> Self {
+        let layout = field.grid().layout().clone();
         let mut cell_of = vec![NONE; layout.len];
         let mut coords = Vec::new();
         for i in layout.interior() {
@@ -91,26 +141,6 @@ impl<const D: usize> CellWorld<D> {
             if field.is_reachable(c) {
                 cell_of[i] = coords.len() as u32;
                 coords.push(c);
-            }
-        }
-        let steps: Vec<[isize; D]> = directions
-            .iter()
-            .map(|&u| lattice_step(u).map(|x| x as isize))
-            .collect();
-        let moves = steps.len();
-        let mut next = vec![NONE; coords.len() * moves];
-        for (c, &at) in coords.iter().enumerate() {
-            for (m, s) in steps.iter().enumerate() {
-                let mut n = at;
-                for k in 0..D {
-                    n[k] += s[k];
-                }
-                let to = if layout.contains(n) {
-                    cell_of[layout.index_signed(n)]
-                } else {
-                    NONE
-                };
-                next[c * moves + m] = if to == NONE { c as u32 } else { to };
             }
         }
         let in_target: Vec<bool> = coords
@@ -122,16 +152,102 @@ impl<const D: usize> CellWorld<D> {
             cell_of,
             coords,
             directions: directions.to_vec(),
-            next,
+            next: Vec::new(),
             to_target: Vec::new(),
             in_target,
             key: (field.target().position, field.target().radius),
+            absorb: false,
+            back_start: Vec::new(),
+            back: Vec::new(),
+            model,
         };
+        let moves = directions.len();
+        let next: Vec<u32> = (0..world.cells() * moves)
+            .into_par_iter()
+            .with_min_len(1024)
+            .map(|i| {
+                let c = (i / moves) as u32;
+                next_of(&world, world.coords[c as usize], i % moves).unwrap_or(c)
+            })
+            .collect();
+        world.next = next;
+        world.index_back();
         let sources: Vec<u32> = (0..world.cells() as u32)
             .filter(|&c| world.in_target[c as usize])
             .collect();
         world.to_target = world.steps_to(&sources);
         world
+    }
+
+    /// The cell at integer coordinates `n`, if any.
+    fn cell_of_coords(&self, n: [isize; D]) -> Option<u32> {
+        if !self.layout.contains(n) {
+            return None;
+        }
+        let c = self.cell_of[self.layout.index_signed(n)];
+        (c != NONE).then_some(c)
+    }
+
+    /// Fill the backward adjacency from `next` (each predecessor once per cell).
+    fn index_back(&mut self) {
+        let moves = self.moves();
+        let n = self.cells();
+        let mut count = vec![0u32; n + 1];
+        let preds = |c: usize| {
+            let row = &self.next[c * moves..(c + 1) * moves];
+            (0..moves).filter(move |&m| row[m] != c as u32 && !row[..m].contains(&row[m]))
+        };
+        for c in 0..n {
+            for m in preds(c) {
+                count[self.next[c * moves + m] as usize + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            count[i + 1] += count[i];
+        }
+        let mut fill = count.clone();
+        let mut back = vec![0u32; count[n] as usize];
+        for c in 0..n {
+            for m in preds(c) {
+                let d = self.next[c * moves + m] as usize;
+                back[fill[d] as usize] = c as u32;
+                fill[d] += 1;
+            }
+        }
+        self.back_start = count;
+        self.back = back;
+    }
+
+    /// Whether the moves are lattice steps (the grid world), not rounded slide steps.
+    pub fn is_lattice(&self) -> bool {
+        self.model.is_none()
+    }
+
+    /// Whether this world is the one [`CellWorld::of_rollout`] makes for `rollout`
+    /// and `directions` (same map, target, motion, speed and response).
+    pub fn serves_rollout(&self, rollout: &Rollout<'_, D>, directions: &[[f64; D]]) -> bool {
+        let model = (rollout.motion == Motion::Slide).then_some((rollout.speed, rollout.robots));
+        self.serves(rollout.field) && self.model == model && self.directions == directions
+    }
+
+    /// The same world where robots that reach the target leave the swarm
+    /// ([`Arrival::Absorb`](super::Arrival::Absorb)): [`CellWorld::step`] drops the
+    /// cells that end inside it, so "every robot in the target" means every robot
+    /// has arrived once, not all at the same time.
+    pub fn absorbing(mut self, absorb: bool) -> Self {
+        self.absorb = absorb;
+        self
+    }
+
+    /// Whether robots that reach the target leave the swarm.
+    pub fn absorbs(&self) -> bool {
+        self.absorb
+    }
+
+    /// Whether a robot that ends a move on cell `c` stays in the swarm.
+    #[inline]
+    pub fn stays(&self, c: u32) -> bool {
+        !(self.absorb && self.in_target[c as usize])
     }
 
     /// Whether this world was built for `field`'s target.
@@ -187,35 +303,36 @@ impl<const D: usize> CellWorld<D> {
             }
             c[k] = p[k].round() as isize;
         }
-        if !self.layout.contains(c) {
-            return None;
-        }
-        let i = self.cell_of[self.layout.index_signed(c)];
-        (i != NONE).then_some(i)
+        self.cell_of_coords(c)
     }
 
-    /// The occupied cells of `positions` (positions off the world are left out).
+    /// The occupied cells of `positions` (positions off the world, and under
+    /// absorption those inside the target, are left out).
     pub fn occupied(&self, positions: impl IntoIterator<Item = [f64; D]>) -> Occupied {
         let mut pairs: Vec<(u32, u32)> = positions
             .into_iter()
             .filter_map(|p| self.cell_at(p))
+            .filter(|&c| self.stays(c))
             .map(|c| (c, 1))
             .collect();
         Occupied::from_pairs(&mut pairs)
     }
 
-    /// The occupied cells after move `m`.
+    /// The occupied cells after move `m` (without those that arrive, when the world
+    /// [absorbs](CellWorld::absorbing)).
     pub fn step(&self, occ: &Occupied, m: usize) -> Occupied {
         let mut pairs: Vec<(u32, u32)> = occ
             .cells
             .iter()
             .zip(&occ.counts)
             .map(|(&c, &n)| (self.next(c, m), n))
+            .filter(|&(c, _)| self.stays(c))
             .collect();
         Occupied::from_pairs(&mut pairs)
     }
 
-    /// Whether every occupied cell is inside the target.
+    /// Whether every occupied cell is inside the target (under absorption: whether
+    /// no cell is left).
     pub fn all_in(&self, occ: &Occupied) -> bool {
         occ.cells.iter().all(|&c| self.in_target(c))
     }
@@ -233,14 +350,6 @@ impl<const D: usize> CellWorld<D> {
     /// Steps from every cell to the nearest of `sources` (breadth-first over the
     /// moves, backwards); [`NONE`] where none can be reached.
     pub fn steps_to(&self, sources: &[u32]) -> Vec<u32> {
-        let moves = self.directions.len();
-        // Predecessors of a cell d under move m are the cells c with next(c, m) = d:
-        // for a lattice step s that is d − s, when it is a cell that is not blocked.
-        let back: Vec<[isize; D]> = self
-            .directions
-            .iter()
-            .map(|&u| lattice_step(u).map(|x| -(x as isize)))
-            .collect();
         let mut dist = vec![NONE; self.cells()];
         let mut queue = VecDeque::with_capacity(self.cells());
         for &s in sources {
@@ -250,18 +359,10 @@ impl<const D: usize> CellWorld<D> {
             }
         }
         while let Some(d) = queue.pop_front() {
-            let at = self.coords[d as usize];
             let next = dist[d as usize] + 1;
-            for (m, b) in back.iter().enumerate() {
-                let mut n = at;
-                for k in 0..D {
-                    n[k] += b[k];
-                }
-                if !self.layout.contains(n) {
-                    continue;
-                }
-                let c = self.cell_of[self.layout.index_signed(n)];
-                if c != NONE && dist[c as usize] == NONE && self.next[c as usize * moves + m] == d {
+            let (from, to) = (self.back_start[d as usize], self.back_start[d as usize + 1]);
+            for &c in &self.back[from as usize..to as usize] {
+                if dist[c as usize] == NONE {
                     dist[c as usize] = next;
                     queue.push_back(c);
                 }

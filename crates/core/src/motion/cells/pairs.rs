@@ -45,11 +45,14 @@ impl PairSteps {
         cells * (cells + 1) / 2 * std::mem::size_of::<u16>()
     }
 
-    /// The table of `world`, or `None` when it would need more than `max_bytes`.
+    /// The table of `world`, or `None` when it would need more than `max_bytes` or
+    /// the world is not a grid world ([`CellWorld::is_lattice`]).
     /// Counts beyond 65,534 steps are not tracked (such pairs read as never).
     pub fn new<const D: usize>(world: &CellWorld<D>, max_bytes: usize) -> Option<Self> {
         let n = world.cells();
-        if Self::bytes_for(n) > max_bytes {
+        // The backward step below relies on lattice moves (at most two cells end on a
+        // cell under one move).
+        if Self::bytes_for(n) > max_bytes || !world.is_lattice() {
             return None;
         }
         let moves = world.moves();

@@ -22,6 +22,7 @@ mod dsp;
 mod mte;
 mod pilot;
 
+use crate::motion::Arrival;
 use crate::motion::cells::{CellWorld, NONE, Occupied};
 
 use super::{Policy, StepContext, evenly_spaced_nd};
@@ -40,8 +41,8 @@ fn moves_of<const D: usize>(ctx: &StepContext<'_, D>) -> Vec<[f64; D]> {
     }
 }
 
-/// A [`CellWorld`] kept between steps and rebuilt when the target or the actuator
-/// changes.
+/// A [`CellWorld`] kept between steps and rebuilt when the target, the actuator or
+/// the arrival mode changes (under `absorb` the world drops robots that arrive).
 #[derive(Debug, Clone, Default)]
 struct WorldCache<const D: usize> {
     world: Option<(CellWorld<D>, Vec<[f64; D]>)>,
@@ -51,9 +52,13 @@ impl<const D: usize> WorldCache<D> {
     /// The world for this step; the flag says it was (re)built.
     fn get(&mut self, ctx: &StepContext<'_, D>) -> (&CellWorld<D>, bool) {
         let moves = moves_of(ctx);
-        let fresh = !matches!(&self.world, Some((w, m)) if w.serves(ctx.field) && *m == moves);
+        let absorb = ctx.arrival == Arrival::Absorb;
+        let rollout = ctx.rollout();
+        let fresh = !matches!(&self.world,
+            Some((w, _)) if w.serves_rollout(&rollout, &moves) && w.absorbs() == absorb);
         if fresh {
-            self.world = Some((CellWorld::new(ctx.field, &moves), moves));
+            let world = CellWorld::of_rollout(&rollout, &moves).absorbing(absorb);
+            self.world = Some((world, moves));
         }
         (&self.world.as_ref().expect("just built").0, fresh)
     }

@@ -223,16 +223,55 @@ fn escort_rollout<const D: usize>(
             }
         };
         moves.push(m as u8);
-        stamps.clear();
-        next.clear();
-        for &c in &cells {
-            let n = world.next(c, m);
-            if stamps.take(n) {
-                next.push(n);
-            }
-        }
+        advance(world, &cells, m, stamps, &mut next);
         std::mem::swap(&mut cells, &mut next);
     }
+}
+
+/// The distinct cells `cells` lead to under move `m`, into `out` (without those that
+/// arrive, when the world absorbs).
+#[inline]
+fn advance<const D: usize>(
+    world: &CellWorld<D>,
+    cells: &[u32],
+    m: usize,
+    stamps: &mut Stamps,
+    out: &mut Vec<u32>,
+) {
+    stamps.clear();
+    out.clear();
+    for &c in cells {
+        let n = world.next(c, m);
+        if world.stays(n) && stamps.take(n) {
+            out.push(n);
+        }
+    }
+}
+
+/// `moves` made complete from `start`: cut where every robot is in the target, or
+/// followed by the escort rollout for the robots it leaves outside; `None` when that
+/// rollout does not end within `cap` moves.
+fn repair<const D: usize>(
+    world: &CellWorld<D>,
+    pairs: Option<&PairSteps>,
+    start: &[u32],
+    moves: &mut VecDeque<u8>,
+    cap: usize,
+    stamps: &mut Stamps,
+) -> Option<()> {
+    let mut cells = start.to_vec();
+    let mut next = Vec::with_capacity(cells.len());
+    for (i, &m) in moves.iter().enumerate() {
+        if cells.iter().all(|&c| world.in_target(c)) {
+            moves.truncate(i);
+            return Some(());
+        }
+        advance(world, &cells, m as usize, stamps, &mut next);
+        std::mem::swap(&mut cells, &mut next);
+    }
+    let rest = escort_rollout(world, pairs, &cells, cap, stamps, None)?;
+    moves.extend(rest);
+    Some(())
 }
 
 /// The pilot-method gathering policy; see the module documentation.
@@ -250,6 +289,9 @@ pub struct Gather<const D: usize> {
     failures: u32,
     /// The pair table of the current world, when it fits in `pair_table_mb`.
     pairs: Option<PairSteps>,
+    /// Hashes of the last states met in an approximate world (slide motion), to
+    /// notice the swarm going round in a cycle.
+    recent: VecDeque<u64>,
 }
 
 impl<const D: usize> Gather<D> {
@@ -287,6 +329,7 @@ impl<const D: usize> Gather<D> {
             committed: 0,
             failures: 0,
             pairs: None,
+            recent: VecDeque::new(),
         })
     }
 }
@@ -470,7 +513,13 @@ impl<const D: usize> Gather<D> {
     /// Replace the kept sequence by a shorter one through a candidate prefix, if any;
     /// candidates not scored by `deadline` are left out.
     fn improve(&mut self, world: &CellWorld<D>, occ: &Occupied, deadline: Option<Instant>) {
-        let best = self.kept.len();
+        // An approximate world (slide motion) must beat the kept plan by a margin, or
+        // plans the model favours only by its rounding would take turns.
+        let best = if world.is_lattice() {
+            self.kept.len()
+        } else {
+            self.kept.len() - self.kept.len() / 20
+        };
         let pairs = self.pairs.as_ref();
         let cands = prefixes(world, pairs, occ, &self.params);
         let totals: Vec<Option<(Vec<u8>, usize)>> = cands
@@ -513,6 +562,26 @@ impl<const D: usize> Gather<D> {
     }
 }
 
+/// States remembered to notice a cycle, and the steps then followed without searching.
+const CYCLE_WINDOW: usize = 32;
+const CYCLE_HOLD: usize = 32;
+
+impl<const D: usize> Gather<D> {
+    /// Whether `occ` was met in the last [`CYCLE_WINDOW`] steps (and remember it).
+    fn revisits(&mut self, occ: &Occupied) -> bool {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        occ.hash(&mut h);
+        let h = h.finish();
+        let seen = self.recent.contains(&h);
+        if self.recent.len() == CYCLE_WINDOW {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(h);
+        seen
+    }
+}
+
 impl<const D: usize> Policy<D> for Gather<D> {
     fn name(&self) -> &'static str {
         "gather"
@@ -539,12 +608,33 @@ impl<const D: usize> Policy<D> for Gather<D> {
                 }
             }
             if fresh {
-                self.pairs = PairSteps::new(world, self.params.pair_table_mb << 20);
+                // Under absorption pairs need not be inside at once: no table.
+                self.pairs = (!world.absorbs())
+                    .then(|| PairSteps::new(world, self.params.pair_table_mb << 20))
+                    .flatten();
             }
-            if fresh || self.kept.is_empty() || self.predicted.as_ref() != Some(&occ) {
+            let unexpected = self.predicted.as_ref() != Some(&occ);
+            if unexpected && !fresh && !self.kept.is_empty() {
+                // The swarm is not where the plan put it (slide motion, noise, a closed
+                // loop): keep following the plan from where the swarm is, with the
+                // robots it now misses escorted home at its end. (Planning afresh
+                // instead can alternate between two plans for ever.)
+                let mut stamps = Stamps::new(world.cells());
+                let cap = 32 * world.lower_bound(&occ) as usize + 64;
+                let pairs = self.pairs.as_ref();
+                if repair(world, pairs, &occ.cells, &mut self.kept, cap, &mut stamps).is_none() {
+                    self.kept.clear();
+                }
+            }
+            if fresh || self.kept.is_empty() {
                 self.kept = Self::initial(world, self.pairs.as_ref(), &occ);
                 self.committed = 0;
                 self.failures = 0;
+            }
+            if !world.is_lattice() && self.revisits(&occ) {
+                // Back where the swarm was a few steps ago: the model's rounding made
+                // two plans take turns. Follow the kept plan a while without searching.
+                self.committed = self.committed.max(CYCLE_HOLD);
             }
             if self.committed == 0 {
                 self.improve(world, &occ, ctx.deadline);
