@@ -272,43 +272,6 @@ fn no_gathering_beats_the_pair_bound_and_the_pair_table_is_optional() {
 }
 
 #[test]
-fn an_absorbing_world_drops_the_robots_that_arrive() {
-    let field = field_of(&["........", "........"], [7.0, 0.0], 0.5);
-    let world = CellWorld::new(&field, &evenly_spaced(8)).absorbing(true);
-    assert!(world.absorbs());
-    // Robots at x = 5 and x = 1 of the top row; east twice brings the first in.
-    let mut occ = world.occupied([[5.0, 0.0], [1.0, 0.0], [7.0, 0.0]]);
-    assert_eq!(
-        occ.len(),
-        2,
-        "a robot already inside is not part of the swarm"
-    );
-    let east = (0..world.moves())
-        .find(|&m| world.direction(m) == E)
-        .unwrap();
-    occ = world.step(&occ, east);
-    assert_eq!(occ.len(), 2);
-    occ = world.step(&occ, east);
-    assert_eq!(
-        occ.len(),
-        1,
-        "the robot that reached x = 7 has left the swarm"
-    );
-    assert_eq!(occ.counts, vec![1]);
-    for _ in 0..4 {
-        occ = world.step(&occ, east);
-    }
-    assert!(occ.is_empty() && world.all_in(&occ));
-    // Without absorption robots stay, pressed against the east wall inside.
-    let kept = CellWorld::new(&field, &evenly_spaced(8));
-    let mut occ = kept.occupied([[5.0, 0.0], [1.0, 0.0]]);
-    for _ in 0..6 {
-        occ = kept.step(&occ, east);
-    }
-    assert_eq!(occ.counts, vec![2]);
-}
-
-#[test]
 fn the_slide_world_moves_robots_as_the_rollout_moves_its_cells_centres() {
     let (field, _) = vessel(1);
     let params = SimParams::default();

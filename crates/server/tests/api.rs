@@ -100,6 +100,23 @@ fn every_endpoint_answers() {
     );
     let map = get(a, "/api/map.csv").text();
     assert_eq!(map.lines().filter(|l| !l.starts_with('#')).count(), 320);
+    let toml = get(a, "/api/scenario.toml");
+    assert!(
+        toml.header("content-disposition")
+            .unwrap()
+            .contains("scenario.toml")
+    );
+    let parsed = swarmsteer_io::scenario::parse(
+        &toml.text(),
+        swarmsteer_io::scenario::Format::Toml,
+        "scenario.toml".as_ref(),
+    )
+    .unwrap();
+    let policy = get_json(a, "/api/state")["policy"].clone();
+    assert_eq!(
+        parsed.policy.map(|p| p.name().to_string()),
+        policy.as_str().map(str::to_string)
+    );
 
     // Target, walls, policy, settings, spawn, play/pause/reset.
     let t = post_ok(

@@ -243,6 +243,22 @@ fn the_page_in_headless_chromium() {
     });
     assert_no_errors(&s);
     save_screenshot(&s.screenshot(), "viewer-room.png");
+
+    // The page's TOML export link gives the scenario with the policy it runs.
+    let export = s.eval(
+        "const a = document.getElementById('export-scenario-toml');
+         return fetch(a.href).then(r => r.text().then(t => [r.status, t, a.download !== undefined]));",
+        json!([]),
+    );
+    assert_eq!(export[0], 200, "{export}");
+    let toml_text = export[1].as_str().unwrap();
+    let policy = get_json(a, "/api/state")["policy"].clone();
+    assert!(
+        toml_text.contains("[policy]")
+            && toml_text.contains(&format!("name = {policy}"))
+            && toml_text.contains("[field]"),
+        "{toml_text}"
+    );
     drop(s);
 
     // 200 % zoom on a 1280×720 window: the canvas at device resolution, the panel

@@ -40,8 +40,6 @@ pub struct CellWorld<const D: usize> {
     in_target: Vec<bool>,
     /// The target this world was built for (position, radius), to notice a new one.
     key: ([f64; D], f64),
-    /// Whether robots that reach the target leave the swarm (`absorb` arrival).
-    absorb: bool,
     /// `back[back_start[d]..back_start[d + 1]]`: the cells with a move onto `d`
     /// (other than `d` itself), for breadth-first searches backwards.
     back_start: Vec<u32>,
@@ -156,7 +154,6 @@ impl<const D: usize> CellWorld<D> {
             to_target: Vec::new(),
             in_target,
             key: (field.target().position, field.target().radius),
-            absorb: false,
             back_start: Vec::new(),
             back: Vec::new(),
             model,
@@ -230,26 +227,6 @@ impl<const D: usize> CellWorld<D> {
         self.serves(rollout.field) && self.model == model && self.directions == directions
     }
 
-    /// The same world where robots that reach the target leave the swarm
-    /// ([`Arrival::Absorb`](super::Arrival::Absorb)): [`CellWorld::step`] drops the
-    /// cells that end inside it, so "every robot in the target" means every robot
-    /// has arrived once, not all at the same time.
-    pub fn absorbing(mut self, absorb: bool) -> Self {
-        self.absorb = absorb;
-        self
-    }
-
-    /// Whether robots that reach the target leave the swarm.
-    pub fn absorbs(&self) -> bool {
-        self.absorb
-    }
-
-    /// Whether a robot that ends a move on cell `c` stays in the swarm.
-    #[inline]
-    pub fn stays(&self, c: u32) -> bool {
-        !(self.absorb && self.in_target[c as usize])
-    }
-
     /// Whether this world was built for `field`'s target.
     pub fn serves(&self, field: &Field<D>) -> bool {
         self.key == (field.target().position, field.target().radius)
@@ -306,33 +283,28 @@ impl<const D: usize> CellWorld<D> {
         self.cell_of_coords(c)
     }
 
-    /// The occupied cells of `positions` (positions off the world, and under
-    /// absorption those inside the target, are left out).
+    /// The occupied cells of `positions` (positions off the world are left out).
     pub fn occupied(&self, positions: impl IntoIterator<Item = [f64; D]>) -> Occupied {
         let mut pairs: Vec<(u32, u32)> = positions
             .into_iter()
             .filter_map(|p| self.cell_at(p))
-            .filter(|&c| self.stays(c))
             .map(|c| (c, 1))
             .collect();
         Occupied::from_pairs(&mut pairs)
     }
 
-    /// The occupied cells after move `m` (without those that arrive, when the world
-    /// [absorbs](CellWorld::absorbing)).
+    /// The occupied cells after move `m`.
     pub fn step(&self, occ: &Occupied, m: usize) -> Occupied {
         let mut pairs: Vec<(u32, u32)> = occ
             .cells
             .iter()
             .zip(&occ.counts)
             .map(|(&c, &n)| (self.next(c, m), n))
-            .filter(|&(c, _)| self.stays(c))
             .collect();
         Occupied::from_pairs(&mut pairs)
     }
 
-    /// Whether every occupied cell is inside the target (under absorption: whether
-    /// no cell is left).
+    /// Whether every occupied cell is inside the target.
     pub fn all_in(&self, occ: &Occupied) -> bool {
         occ.cells.iter().all(|&c| self.in_target(c))
     }

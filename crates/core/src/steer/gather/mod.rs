@@ -22,7 +22,6 @@ mod dsp;
 mod mte;
 mod pilot;
 
-use crate::motion::Arrival;
 use crate::motion::cells::{CellWorld, NONE, Occupied};
 
 use super::{Policy, StepContext, evenly_spaced_nd};
@@ -42,7 +41,7 @@ fn moves_of<const D: usize>(ctx: &StepContext<'_, D>) -> Vec<[f64; D]> {
 }
 
 /// A [`CellWorld`] kept between steps and rebuilt when the target, the actuator or
-/// the arrival mode changes (under `absorb` the world drops robots that arrive).
+/// the motion changes.
 #[derive(Debug, Clone, Default)]
 struct WorldCache<const D: usize> {
     world: Option<(CellWorld<D>, Vec<[f64; D]>)>,
@@ -52,12 +51,11 @@ impl<const D: usize> WorldCache<D> {
     /// The world for this step; the flag says it was (re)built.
     fn get(&mut self, ctx: &StepContext<'_, D>) -> (&CellWorld<D>, bool) {
         let moves = moves_of(ctx);
-        let absorb = ctx.arrival == Arrival::Absorb;
         let rollout = ctx.rollout();
         let fresh = !matches!(&self.world,
-            Some((w, _)) if w.serves_rollout(&rollout, &moves) && w.absorbs() == absorb);
+            Some((w, _)) if w.serves_rollout(&rollout, &moves));
         if fresh {
-            let world = CellWorld::of_rollout(&rollout, &moves).absorbing(absorb);
+            let world = CellWorld::of_rollout(&rollout, &moves);
             self.world = Some((world, moves));
         }
         (&self.world.as_ref().expect("just built").0, fresh)

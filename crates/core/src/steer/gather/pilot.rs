@@ -228,8 +228,7 @@ fn escort_rollout<const D: usize>(
     }
 }
 
-/// The distinct cells `cells` lead to under move `m`, into `out` (without those that
-/// arrive, when the world absorbs).
+/// The distinct cells `cells` lead to under move `m`, into `out`.
 #[inline]
 fn advance<const D: usize>(
     world: &CellWorld<D>,
@@ -242,7 +241,7 @@ fn advance<const D: usize>(
     out.clear();
     for &c in cells {
         let n = world.next(c, m);
-        if world.stays(n) && stamps.take(n) {
+        if stamps.take(n) {
             out.push(n);
         }
     }
@@ -608,10 +607,7 @@ impl<const D: usize> Policy<D> for Gather<D> {
                 }
             }
             if fresh {
-                // Under absorption pairs need not be inside at once: no table.
-                self.pairs = (!world.absorbs())
-                    .then(|| PairSteps::new(world, self.params.pair_table_mb << 20))
-                    .flatten();
+                self.pairs = PairSteps::new(world, self.params.pair_table_mb << 20);
             }
             let unexpected = self.predicted.as_ref() != Some(&occ);
             if unexpected && !fresh && !self.kept.is_empty() {
