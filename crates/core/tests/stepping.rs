@@ -94,3 +94,63 @@ fn stepping_by_hand_is_simulate() {
         assert_eq!(swarm.speed, sim_swarm.speed, "{name}: speed factors");
     }
 }
+
+/// Every robot moved by `advance` is where one `Rollout::apply` of its move takes it,
+/// also when it rests against a wall (a resting robot is not walked again), when the
+/// caller moves robots between steps, and when the map changes under the swarm.
+#[test]
+fn robots_resting_against_a_wall_move_as_the_walk_says() {
+    // A 90×60 room with a square block in the middle.
+    let (w, h) = (90usize, 60usize);
+    let free: Vec<bool> = (0..w * h)
+        .map(|i| !((35..55).contains(&(i % w)) && (20..40).contains(&(i / w))))
+        .collect();
+    let solve = |free: &[bool]| {
+        FieldSolver::new(
+            swarmsteer_core::Grid2::new([w, h], free).unwrap(),
+            FieldParams::default(),
+        )
+        .unwrap()
+        .solve(&Target {
+            position: [5.0, 5.0],
+            radius: 2.0,
+        })
+        .unwrap()
+    };
+    let field = solve(&free);
+    let params = SimParams::default();
+    let start = spawn_in_regions(&field, &[[10.0, 10.0, 85.0, 55.0]], 300, 2).unwrap();
+    let mut swarm = Swarm::new(&field, start).unwrap();
+    swarm.start(&field, &params);
+    // Into the walls for a long time (most robots come to rest), then along them.
+    let pushes = [[-1.0, 0.0], [0.0, 1.0], [-0.6, 0.8], [0.0, 1.0]];
+    let mut resting = 0;
+    let mut check = |field: &Field<2>, swarm: &mut Swarm<2>, u: [f64; 2], step: usize| {
+        let roll = params.rollout(field);
+        let before = swarm.positions.clone();
+        let states = swarm.states.clone();
+        advance(field, swarm, u, step, &params);
+        for i in 0..before.len() {
+            if states[i] == RobotState::Active {
+                let (q, _) = roll.apply(before[i], roll.velocity(u, swarm.speed[i]));
+                assert_eq!(swarm.positions[i], q, "robot {i} at step {step}");
+                resting += usize::from(q == before[i]);
+            }
+        }
+    };
+    for step in 0..400 {
+        if step == 250 {
+            // The caller moves a resting robot; it must not be taken for resting.
+            let i = (0..swarm.positions.len())
+                .find(|&i| swarm.states[i] == RobotState::Active)
+                .unwrap();
+            swarm.positions[i][1] -= 0.5;
+        }
+        check(&field, &mut swarm, pushes[step / 100], step);
+    }
+    // The same swarm on the map without the block: robots that rested against it
+    // move on.
+    let open = solve(&vec![true; w * h]);
+    check(&open, &mut swarm, [-1.0, 0.0], 400);
+    assert!(resting > 10_000, "few robots rested: {resting}");
+}

@@ -491,6 +491,7 @@ impl<const D: usize> Field<D> {
 
     /// Whether the point `p` has arrived: its nearest node is a target node, or it
     /// lies within the target radius of the target position.
+    #[inline]
     pub fn has_arrived(&self, p: [f64; D]) -> bool {
         let d2: f64 = (0..D)
             .map(|k| (p[k] - self.target.position[k]).powi(2))

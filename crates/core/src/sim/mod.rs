@@ -15,6 +15,7 @@ mod episode;
 mod spawn;
 mod trials;
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -30,6 +31,7 @@ pub use trials::{Summary, TrialDriver, reach_band, run_trials};
 
 use crate::error::{CoreError, non_negative, positive};
 use crate::field::{Field, Sampling};
+use crate::grid::Grid;
 use crate::motion::{Rollout, random};
 use crate::steer::{Agent, Held, Policy, StepContext, evenly_spaced, snap};
 
@@ -241,6 +243,52 @@ pub struct Swarm<const D: usize> {
     /// Each robot's speed factor (1 for ideal robots; set by [`simulate`] from the
     /// robot model).
     pub speed: Vec<f64>,
+    /// Robots that a wall held in place at the last step (see [`advance`]).
+    rest: Rest<D>,
+}
+
+/// Robots held in place by a wall: where each one rests and the move that did not
+/// move it, so that the same move from the same place is not walked again. Motion is
+/// a pure function of the map, the motion model, the position and the move, so an
+/// entry answers exactly what the walk would; it is keyed by all four (the field is
+/// held, so its address cannot be reused while the entry lives).
+#[derive(Debug, Clone)]
+struct Rest<const D: usize> {
+    field: Option<(Arc<Grid<D>>, Motion)>,
+    /// Per robot: whether it has an entry (read at every step, so one byte).
+    resting: Vec<bool>,
+    /// Per robot: the position bits and the move bits of its entry.
+    at: Vec<([u64; D], [u64; D])>,
+}
+
+impl<const D: usize> Rest<D> {
+    fn new() -> Self {
+        Self {
+            field: None,
+            resting: Vec::new(),
+            at: Vec::new(),
+        }
+    }
+
+    /// Make the entries belong to `grid` and `motion` for `robots` robots, clearing
+    /// them if they did not.
+    fn prepare(&mut self, grid: &Arc<Grid<D>>, motion: Motion, robots: usize) {
+        let same = self
+            .field
+            .as_ref()
+            .is_some_and(|(g, m)| Arc::ptr_eq(g, grid) && *m == motion);
+        if !same || self.resting.len() != robots {
+            self.field = Some((grid.clone(), motion));
+            self.resting.clear();
+            self.resting.resize(robots, false);
+            self.at.clear();
+            self.at.resize(robots, ([0; D], [0; D]));
+        }
+    }
+}
+
+fn bits<const D: usize>(x: [f64; D]) -> [u64; D] {
+    x.map(f64::to_bits)
 }
 
 impl<const D: usize> Swarm<D> {
@@ -282,6 +330,7 @@ impl<const D: usize> Swarm<D> {
             states,
             initial,
             speed,
+            rest: Rest::new(),
         })
     }
 
@@ -464,7 +513,17 @@ pub fn advance<const D: usize>(
     let model = params.robots;
     let (sigma, seed, arrival) = (params.noise, params.seed, params.arrival);
     let sticks = model.sticks();
-    let move_one = |(i, ((p, s), &f)): (usize, ((&mut [f64; D], &mut RobotState), &f64))| {
+    swarm
+        .rest
+        .prepare(field.grid(), roll.motion, swarm.positions.len());
+    type Robot<'r, const D: usize> = (
+        usize,
+        (
+            ((&'r mut [f64; D], &'r mut RobotState), &'r f64),
+            (&'r mut bool, &'r mut ([u64; D], [u64; D])),
+        ),
+    );
+    let move_one = |(i, (((p, s), &f), (resting, at))): Robot<'_, D>| {
         if *s != RobotState::Active {
             return;
         }
@@ -479,7 +538,19 @@ pub fn advance<const D: usize>(
                 }
             }
         }
-        let (q, on_wall) = roll.apply(*p, d);
+        // A robot that a wall held in place under this very move stays there.
+        let (q, on_wall) = if *resting && *at == (bits(*p), bits(d)) {
+            (*p, true)
+        } else {
+            let (q, on_wall) = roll.apply(*p, d);
+            if on_wall && bits(q) == bits(*p) {
+                *resting = true;
+                *at = (bits(q), bits(d));
+            } else if *resting {
+                *resting = false;
+            }
+            (q, on_wall)
+        };
         *p = q;
         if arrival == Arrival::Absorb && field.has_arrived(*p) {
             *s = RobotState::Arrived;
@@ -502,6 +573,7 @@ pub fn advance<const D: usize>(
             .iter_mut()
             .zip(swarm.states.iter_mut())
             .zip(swarm.speed.iter())
+            .zip(swarm.rest.resting.iter_mut().zip(swarm.rest.at.iter_mut()))
             .enumerate()
             .for_each(move_one);
     } else {
@@ -510,6 +582,13 @@ pub fn advance<const D: usize>(
             .par_iter_mut()
             .zip(swarm.states.par_iter_mut())
             .zip(swarm.speed.par_iter())
+            .zip(
+                swarm
+                    .rest
+                    .resting
+                    .par_iter_mut()
+                    .zip(swarm.rest.at.par_iter_mut()),
+            )
             .enumerate()
             .with_min_len(PARALLEL_ROBOTS)
             .for_each(move_one);
