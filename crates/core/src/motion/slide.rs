@@ -266,7 +266,8 @@ fn walk<const D: usize>(grid: &Grid<D>, p: [f64; D], v: [f64; D], c: [isize; D])
 #[inline]
 fn free_short_move<const D: usize>(grid: &Grid<D>, p: [f64; D], v: [f64; D]) -> Option<[f64; D]> {
     let c0 = grid.nearest_node(p)?;
-    if grid.is_boundary(c0) {
+    let depth = grid.depth(c0);
+    if depth == 1 {
         let n = grid.wall_normals().normal(grid, c0);
         if n.is_some_and(|n| dot(v, n) < -GRAZING * dot(v, v).sqrt()) {
             return None;
@@ -285,7 +286,12 @@ fn free_short_move<const D: usize>(grid: &Grid<D>, p: [f64; D], v: [f64; D]) -> 
             _ => return None,
         }
     }
-    // Every combination of start and end coordinates (at most 2^D nodes).
+    // Every combination of start and end coordinates (at most 2^D nodes). From a
+    // node of depth 3 they are all free when at most two axes change: its axis
+    // neighbours are free and not on ∂Ω, so all of theirs are free too.
+    if depth == 3 && differ.iter().filter(|&&d| d).count() <= 2 {
+        return Some(clamp_to_box(q, c1));
+    }
     for m in 0..(1usize << D) {
         if (0..D).any(|k| (m >> k) & 1 == 1 && !differ[k]) {
             continue;
@@ -363,6 +369,23 @@ mod tests {
             p = q;
         }
         assert!(p[0] > 19.5 - 1e-6, "{p:?} reached the wall");
+    }
+
+    #[test]
+    fn a_deep_node_does_not_vouch_for_the_far_corner_of_a_cube() {
+        // 3-D: only the node (4, 4, 4) is an obstacle, so (3, 3, 3) is deep (depth 3)
+        // but the box diagonally across all three axes is blocked.
+        let free: Vec<bool> = (0..343).map(|i| i != 4 + 7 * 4 + 49 * 4).collect();
+        let g = Grid::<3>::new([7, 7, 7], &free).unwrap();
+        assert_eq!(g.depth([3, 3, 3]), 3);
+        let q = slide(&g, [3.0, 3.0, 3.0], [0.8, 0.8, 0.8]);
+        assert!(g.point_is_free(q), "{q:?}");
+        assert_ne!(g.nearest_node(q), Some([4, 4, 4]), "{q:?}");
+        // Two axes from the same node are free, and the move is exact.
+        assert_eq!(
+            slide(&g, [3.0, 3.0, 3.0], [0.75, 0.75, 0.0]),
+            [3.75, 3.75, 3.0]
+        );
     }
 
     #[test]
