@@ -41,12 +41,14 @@ const UNIT: f64 = i16::MAX as f64;
 /// is coherent enough to have one; see the module docs.
 #[derive(Debug, Clone)]
 pub struct WallNormals<const D: usize> {
-    /// Per padded node; all zero where there is no normal.
-    normals: Vec<[i16; D]>,
-    /// Per padded node with a normal n: the offset h of the smooth wall's plane
-    /// {x : n·x = h}, the supporting plane of the obstacle boxes near the node on
-    /// the wall's side.
-    offsets: Vec<f32>,
+    /// Per padded node: 0 where there is no normal, else 1 + its index in `planes`
+    /// (a dense array of 4 bytes a node; the planes of the few boundary nodes are
+    /// packed, each in one piece).
+    slot: Vec<u32>,
+    /// Per node with a normal: the unit normal n (its fixed-point value, unpacked
+    /// once) and the offset h of the smooth wall's plane {x : n·x = h}, the
+    /// supporting plane of the obstacle boxes near the node on the wall's side.
+    planes: Vec<([f64; D], f64)>,
 }
 
 impl<const D: usize> WallNormals<D> {
@@ -76,8 +78,8 @@ impl<const D: usize> WallNormals<D> {
                 (o, (-0.5 * r2 / (SIGMA * SIGMA)).exp())
             })
             .collect();
-        let mut normals = vec![[0i16; D]; layout.len];
-        let mut offsets = vec![0f32; layout.len];
+        let mut slot = vec![0u32; layout.len];
+        let mut planes = Vec::new();
         for i in layout.interior().filter(|&i| depth[i] == 1) {
             let c = layout.coords(i);
             let g0 = faces(i);
@@ -106,32 +108,34 @@ impl<const D: usize> WallNormals<D> {
             }
             let len = dot(sum, sum).sqrt();
             if weight > 0.0 && len >= COHERENCE * weight {
-                for k in 0..D {
-                    normals[i][k] = (sum[k] / len * UNIT).round() as i16;
-                }
-                let n = dequantize(normals[i]);
-                offsets[i] = support(grid, c, n) as f32;
+                let fixed = sum.map(|x| (x / len * UNIT).round() as i16);
+                let n = dequantize(fixed);
+                let offset = f64::from(support(grid, c, n) as f32);
+                planes.push((n, offset));
+                slot[i] = u32::try_from(planes.len()).expect("fewer boundary nodes than 2^32");
             }
         }
-        Self { normals, offsets }
+        Self { slot, planes }
     }
 
     /// The smooth wall at the node with padded index `i`: its unit normal and the
     /// signed distance of `p` from it (positive in free space).
     #[inline]
     pub fn plane_at(&self, i: usize, p: [f64; D]) -> Option<([f64; D], f64)> {
-        let n = self.at(i)?;
-        Some((n, dot(n, p) - f64::from(self.offsets[i])))
+        let (n, h) = self.plane(i)?;
+        Some((n, dot(n, p) - h))
+    }
+
+    #[inline]
+    fn plane(&self, i: usize) -> Option<([f64; D], f64)> {
+        let k = self.slot[i].checked_sub(1)?;
+        Some(self.planes[k as usize])
     }
 
     /// The unit normal at the node with padded index `i`, if it has one.
     #[inline]
     pub fn at(&self, i: usize) -> Option<[f64; D]> {
-        let n = self.normals[i];
-        if n.iter().all(|&x| x == 0) {
-            return None;
-        }
-        Some(dequantize(n))
+        self.plane(i).map(|(n, _)| n)
     }
 
     /// The unit normal at node `c` of `grid`, if it has one.
