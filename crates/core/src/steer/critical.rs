@@ -328,14 +328,13 @@ impl<const D: usize> Policy<D> for Critical<D> {
             speed: ctx.speed,
             allowed: ctx.allowed,
         };
-        // The robots by remaining distance, farthest first (ties: lowest index).
-        let mut order: Vec<usize> = (0..agents.len()).collect();
-        order.sort_by(|&a, &b| {
+        // Farthest first (ties: lowest index), a total order of the robots.
+        let farther = |&a: &usize, &b: &usize| {
             agents[b]
                 .remaining
                 .total_cmp(&agents[a].remaining)
                 .then(agents[a].index.cmp(&agents[b].index))
-        });
+        };
         // Candidates: fixed directions, then leaders.
         let fixed: Vec<[f64; D]> = if ctx.allowed.is_empty() {
             evenly_spaced_nd::<D>(p.candidates)
@@ -343,22 +342,26 @@ impl<const D: usize> Policy<D> for Critical<D> {
             ctx.allowed.to_vec()
         };
         let mut plans: Vec<Plan<D>> = fixed.into_iter().map(|u| Plan::Fixed(unit(u))).collect();
+        // The farthest moving robot of each sector of desired directions, farthest
+        // first (one pass, not a sort of the whole swarm).
         let sectors = p.leader_sectors;
-        let mut seen = vec![false; sectors];
-        for &j in &order {
-            let u = agents[j].desired;
+        let mut leader: Vec<Option<usize>> = vec![None; sectors];
+        for (j, a) in agents.iter().enumerate() {
+            let u = a.desired;
             if !moving(&u) {
                 continue;
             }
-            let a = if D >= 2 { u[1].atan2(u[0]) } else { 0.0 };
-            let s = (((a + std::f64::consts::PI) / std::f64::consts::TAU * sectors as f64)
+            let angle = if D >= 2 { u[1].atan2(u[0]) } else { 0.0 };
+            let s = (((angle + std::f64::consts::PI) / std::f64::consts::TAU * sectors as f64)
                 as usize)
                 .min(sectors - 1);
-            if !seen[s] {
-                seen[s] = true;
-                plans.push(Plan::Follow(j));
+            if leader[s].is_none_or(|b| farther(&j, &b).is_lt()) {
+                leader[s] = Some(j);
             }
         }
+        let mut leaders: Vec<usize> = leader.into_iter().flatten().collect();
+        leaders.sort_by(farther);
+        plans.extend(leaders.into_iter().map(Plan::Follow));
         if let Some((Plan::Follow(i), _)) = self.held {
             if let Some(j) = agents.iter().position(|a| a.index == i) {
                 plans.push(Plan::Follow(j));
@@ -372,6 +375,12 @@ impl<const D: usize> Policy<D> for Critical<D> {
             .as_ref()
             .is_none_or(|(count, _)| *count != agents.len())
         {
+            let mut order: Vec<usize> = (0..agents.len()).collect();
+            if p.tail > 0 && p.tail < order.len() {
+                order.select_nth_unstable_by(p.tail - 1, farther);
+                order.truncate(p.tail);
+            }
+            order.sort_by(farther);
             let tail = order
                 .iter()
                 .take(p.tail)
@@ -382,7 +391,17 @@ impl<const D: usize> Policy<D> for Critical<D> {
         let n = agents.len().min(p.sample);
         let mut members: Vec<&Agent<D>> = (0..n).map(|j| &agents[j * agents.len() / n]).collect();
         if let Some((_, tail)) = &self.tail {
-            members.extend(agents.iter().filter(|a| tail.contains(&a.index)));
+            if agents.windows(2).all(|w| w[0].index < w[1].index) {
+                // Agents in index order (as a simulation lists them): look the tail up.
+                let mut found: Vec<usize> = tail
+                    .iter()
+                    .filter_map(|i| agents.binary_search_by_key(i, |a| a.index).ok())
+                    .collect();
+                found.sort_unstable();
+                members.extend(found.into_iter().map(|j| &agents[j]));
+            } else {
+                members.extend(agents.iter().filter(|a| tail.contains(&a.index)));
+            }
         }
         let sample: Vec<[f64; D]> = members.iter().map(|a| a.position).collect();
         let factors: Vec<f64> = members.iter().map(|a| ctx.factor(a.index)).collect();
