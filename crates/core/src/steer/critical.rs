@@ -507,7 +507,7 @@ impl<const D: usize> Policy<D> for Critical<D> {
                 let done: Vec<bool> = sample.iter().map(|&q| world.field.has_arrived(q)).collect();
                 (sample.clone(), done)
             };
-            let stay = {
+            let stay = || {
                 let (mut qs, mut done) = fresh();
                 world.escorts(&mut qs, &factors, &mut done, p.escort_slack, 4 * cap)
             };
@@ -534,7 +534,9 @@ impl<const D: usize> Policy<D> for Critical<D> {
                     world.escorts(&mut qs, &factors, &mut done, p.escort_slack, 4 * cap);
                 (home, held + t, held)
             };
-            let gathers: Vec<(usize, usize, usize)> = gather_dirs.par_iter().map(gather).collect();
+            // Not gathering is weighed beside the gathers, in parallel with them.
+            let (stay, gathers): (_, Vec<(usize, usize, usize)>) =
+                rayon::join(stay, || gather_dirs.par_iter().map(gather).collect());
             // More robots home first, then fewer steps; the first on ties.
             let better =
                 |a: (usize, usize), b: (usize, usize)| a.0 > b.0 || (a.0 == b.0 && a.1 < b.1);
