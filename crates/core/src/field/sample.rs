@@ -14,6 +14,49 @@ use crate::layout::box_offsets;
 /// Corners of a cell in up to 3 dimensions (the maps are planar or volumetric).
 const MAX_CORNERS: usize = 8;
 
+/// `REACHED[usable][start]`: the corners of a cube (bit k of a corner's number: its
+/// offset along axis k) connected to corner `start` through corners of the mask
+/// `usable` (neighbours differ in one bit); `start` must be usable. A square's four
+/// corners are the first four, so the same table serves planar cells.
+const REACHED: [[u8; MAX_CORNERS]; 1 << MAX_CORNERS] = reached_table();
+
+const fn reached_table() -> [[u8; MAX_CORNERS]; 1 << MAX_CORNERS] {
+    let mut table = [[0u8; MAX_CORNERS]; 1 << MAX_CORNERS];
+    let mut usable = 0;
+    while usable < 1 << MAX_CORNERS {
+        let mut start = 0;
+        while start < MAX_CORNERS {
+            // Grow the set by every usable neighbour until it no longer grows.
+            let mut set = 1u8 << start;
+            loop {
+                let mut grown = set;
+                let mut m = 0;
+                while m < MAX_CORNERS {
+                    if (set >> m) & 1 == 1 {
+                        let mut k = 0;
+                        while k < 3 {
+                            let o = m ^ (1 << k);
+                            if (usable >> o) & 1 == 1 {
+                                grown |= 1 << o;
+                            }
+                            k += 1;
+                        }
+                    }
+                    m += 1;
+                }
+                if grown == set {
+                    break;
+                }
+                set = grown;
+            }
+            table[usable][start] = set;
+            start += 1;
+        }
+        usable += 1;
+    }
+    table
+}
+
 /// The usable corners of a cell.
 struct Corners {
     index: [usize; MAX_CORNERS],
@@ -118,35 +161,20 @@ impl<const D: usize> Field<D> {
             }
         }
         let start = (0..D).fold(0usize, |m, k| m | (usize::from(frac[k] >= 0.5) << k));
-        let mut reached = [false; MAX_CORNERS];
-        let mut stack = [0usize; MAX_CORNERS];
-        let mut top = 0;
-        if usable[..n].iter().all(|&u| u) {
-            // The common case, a cell away from walls: every corner counts.
-            reached[..n].fill(true);
-        } else if usable[start] {
-            reached[start] = true;
-            stack[0] = start;
-            top = 1;
-        }
-        while top > 0 {
-            top -= 1;
-            let m = stack[top];
-            for k in 0..D {
-                let o = m ^ (1 << k);
-                if usable[o] && !reached[o] {
-                    reached[o] = true;
-                    stack[top] = o;
-                    top += 1;
-                }
-            }
-        }
+        let mask = (0..n).fold(0usize, |acc, m| acc | (usize::from(usable[m]) << m));
+        // The corners connected to the nearest one through usable corners (all of
+        // them in the common case, a cell away from walls).
+        let reached = if usable[start] {
+            REACHED[mask][start]
+        } else {
+            0
+        };
         let mut out = Corners {
             index: [0; MAX_CORNERS],
             weight: [0.0; MAX_CORNERS],
             len: 0,
         };
-        for m in (0..n).filter(|&m| reached[m]) {
+        for m in (0..n).filter(|&m| (reached >> m) & 1 == 1) {
             let mut w = 1.0;
             for (k, f) in frac.iter().enumerate() {
                 w *= if (m >> k) & 1 == 1 { *f } else { 1.0 - f };
@@ -161,13 +189,26 @@ impl<const D: usize> Field<D> {
     /// Direction and remaining distance at `p` in one pass (what the steering needs per
     /// robot): `(sample(p, Bilinear), distance_at_point(p))`.
     pub fn sample_with_distance(&self, p: [f64; D]) -> Option<([f64; D], f64)> {
+        self.sample_near(p).map(|(dir, dist, _)| (dir, dist))
+    }
+
+    /// [`Field::sample_with_distance`] and whether `p`'s nearest node is on ∂Ω
+    /// ([`crate::Grid::is_boundary`]): every feature of a robot in one pass.
+    pub(crate) fn sample_robot(&self, p: [f64; D]) -> Option<([f64; D], f64, bool)> {
+        let (dir, dist, ni) = self.sample_near(p)?;
+        Some((dir, dist, self.grid.depth_padded()[ni] == 1))
+    }
+
+    /// [`Field::sample_with_distance`] and the padded index of `p`'s nearest node.
+    #[inline]
+    fn sample_near(&self, p: [f64; D]) -> Option<([f64; D], f64, usize)> {
         if let Some((v, dist, ni, at_node)) = self.blend_full_cell(p) {
             let dir = if at_node || self.is_target[ni] {
                 self.direction[ni]
             } else {
                 normalise(v).unwrap_or(self.direction[ni])
             };
-            return Some((dir, dist));
+            return Some((dir, dist, ni));
         }
         let near = self.grid.nearest_node(p)?;
         let ni = self.grid.layout().index_signed(near);
@@ -190,7 +231,7 @@ impl<const D: usize> Field<D> {
         } else {
             normalise(v).unwrap_or(self.direction[ni])
         };
-        Some((dir, dist))
+        Some((dir, dist, ni))
     }
 
     /// The common case of [`Field::sample_with_distance`], a cell whose corners are all
@@ -319,5 +360,48 @@ impl<const D: usize> Field<D> {
             }
             self.grid.point_is_free(q)
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The corners reachable from `start` through `usable` by a plain search over
+    /// the edges of a `d`-cube.
+    fn search(usable: usize, start: usize, d: usize) -> u8 {
+        let mut set = 0u8;
+        let mut stack = vec![start];
+        while let Some(m) = stack.pop() {
+            if (set >> m) & 1 == 1 {
+                continue;
+            }
+            set |= 1 << m;
+            for k in 0..d {
+                let o = m ^ (1 << k);
+                if (usable >> o) & 1 == 1 {
+                    stack.push(o);
+                }
+            }
+        }
+        set
+    }
+
+    #[test]
+    fn the_corner_table_is_the_connected_set_of_squares_and_cubes() {
+        for (d, corners) in [(2, 4), (3, 8)] {
+            for usable in 0..1usize << corners {
+                for start in (0..corners).filter(|&s| (usable >> s) & 1 == 1) {
+                    assert_eq!(
+                        REACHED[usable][start],
+                        search(usable, start, d),
+                        "{d}-D, usable {usable:#010b}, start {start}"
+                    );
+                }
+            }
+        }
+        // Two opposite corners of a square are not connected on their own.
+        assert_eq!(REACHED[0b1001][0], 0b0001);
+        assert_eq!(REACHED[0b1011][0], 0b1011);
     }
 }

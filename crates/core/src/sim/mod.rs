@@ -471,12 +471,16 @@ fn agent<const D: usize>(
 ) -> Agent<D> {
     let p = swarm.positions[i];
     let grid = field.grid();
-    let on_boundary = grid.nearest_node(p).is_some_and(|c| grid.is_boundary(c));
-    let (desired, remaining) = match sampling {
-        Sampling::Bilinear => field.sample_with_distance(p).unwrap_or(([0.0; D], 0.0)),
+    let boundary = || grid.nearest_node(p).is_some_and(|c| grid.is_boundary(c));
+    let (desired, remaining, on_boundary) = match sampling {
+        Sampling::Bilinear => match field.sample_robot(p) {
+            Some(features) => features,
+            None => ([0.0; D], 0.0, boundary()),
+        },
         _ => (
             field.sample(p, sampling).unwrap_or([0.0; D]),
             field.distance_at_point(p).unwrap_or(0.0),
+            boundary(),
         ),
     };
     Agent {
