@@ -61,8 +61,8 @@ pub struct GatherParams {
     pub pause_limit: usize,
     /// Largest pair table ([`PairSteps`]) built, MB: with one, the rollouts escort
     /// pairs of cells instead of single cells and the candidates include pair
-    /// escorts (0: never). 256 MB holds maps of up to about 16,000 free cells; the
-    /// table is built once per map and target (seconds at that size).
+    /// escorts (0: never). 640 MB holds maps of up to about 25,000 free cells; the
+    /// table is built once per map and target (about 20 s at 22,851 cells).
     pub pair_table_mb: usize,
 }
 
@@ -75,7 +75,7 @@ impl Default for GatherParams {
             escort_lengths: vec![8, 32],
             commit_divisor: 4,
             pause_limit: 4,
-            pair_table_mb: 256,
+            pair_table_mb: 640,
         }
     }
 }
