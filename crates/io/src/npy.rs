@@ -75,17 +75,32 @@ pub fn write_npy_f64_rows<'a>(
     }
     crate::write_atomic(path, |w| {
         w.write_all(&header_bytes(shape))?;
-        // Little-endian bytes a block at a time, never a copy of the whole array.
-        let mut block = Vec::with_capacity(8 * 8192);
+        // Little-endian bytes a block of 1 MB at a time (few system calls, never a
+        // copy of the whole array).
+        const BLOCK: usize = 1 << 20;
+        let mut block = Vec::with_capacity(BLOCK + 8 * 8192);
         for row in rows {
             for chunk in row.chunks(8192) {
-                block.clear();
-                block.extend(chunk.iter().flat_map(|v| v.to_le_bytes()));
-                w.write_all(&block)?;
+                append_le_bytes(&mut block, chunk);
+                if block.len() >= BLOCK {
+                    w.write_all(&block)?;
+                    block.clear();
+                }
             }
         }
+        w.write_all(&block)?;
         Ok(())
     })
+}
+
+/// Append the little-endian bytes of `values` to `out`: their memory as it is on a
+/// little-endian machine, one conversion per value on others.
+fn append_le_bytes(out: &mut Vec<u8>, values: &[f64]) {
+    if cfg!(target_endian = "little") {
+        out.extend_from_slice(bytemuck::cast_slice(values));
+    } else {
+        out.extend(values.iter().flat_map(|v| v.to_le_bytes()));
+    }
 }
 
 /// Reads a `.npy` file of `<f8` values in C order (NPY versions 1.0, 2.0 and 3.0).

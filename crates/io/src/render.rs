@@ -218,9 +218,14 @@ pub fn render_field(view: &FieldView, opts: &RenderOptions) -> Result<RgbImage, 
     let finite = |i: usize| view.free[i] && view.phi[i].is_finite();
     let (lo, hi) = (0..h)
         .into_par_iter()
-        .flat_map_iter(|y| (0..w).map(move |x| view.at(x, y)))
-        .filter(|&i| finite(i))
-        .map(|i| (view.phi[i], view.phi[i]))
+        .map(|y| {
+            (0..w)
+                .map(|x| view.at(x, y))
+                .filter(|&i| finite(i))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), i| {
+                    (lo.min(view.phi[i]), hi.max(view.phi[i]))
+                })
+        })
         .reduce(
             || (f64::INFINITY, f64::NEG_INFINITY),
             |(lo, hi), (a, b)| (lo.min(a), hi.max(b)),
@@ -243,8 +248,13 @@ pub fn render_field(view: &FieldView, opts: &RenderOptions) -> Result<RgbImage, 
             let y0 = (my.floor().max(0.0) as usize).min(h - 1);
             let y1 = (y0 + 1).min(h - 1);
             let fy = (my - y0 as f64).clamp(0.0, 1.0);
+            // The node of output column px is px / s, counted rather than divided.
+            let (mut nx, mut sub) = (0usize, 0u32);
             for px in 0..map_w {
-                let nx = (px / s) as usize;
+                if sub == s {
+                    (nx, sub) = (nx + 1, 0);
+                }
+                sub += 1;
                 let i = view.at(nx, ny);
                 let colour = if !view.free[i] {
                     OBSTACLE_COLOUR

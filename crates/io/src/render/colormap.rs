@@ -13,6 +13,8 @@ const CONTROL: [[u8; 3]; 9] = [
     [253, 231, 37],
 ];
 
+use super::draw::round_u8;
+
 /// Maps `t` in `[0, 1]` to an RGB colour: 0 = dark blue-violet, 1 = yellow.
 ///
 /// Values outside `[0, 1]` are clamped; NaN maps to the low end. Linear interpolation
@@ -20,12 +22,11 @@ const CONTROL: [[u8; 3]; 9] = [
 pub fn colormap(t: f64) -> [u8; 3] {
     let t = if t.is_nan() { 0.0 } else { t.clamp(0.0, 1.0) };
     let pos = t * (CONTROL.len() - 1) as f64;
-    let i = (pos.floor() as usize).min(CONTROL.len() - 2);
+    // `pos` ≥ 0: the cast is its floor.
+    let i = (pos as usize).min(CONTROL.len() - 2);
     let f = pos - i as f64;
     let (a, b) = (CONTROL[i], CONTROL[i + 1]);
-    std::array::from_fn(|k| {
-        (f64::from(a[k]) + (f64::from(b[k]) - f64::from(a[k])) * f).round() as u8
-    })
+    std::array::from_fn(|k| round_u8(f64::from(a[k]) + (f64::from(b[k]) - f64::from(a[k])) * f))
 }
 
 /// Relative luminance (Rec. 709 weights) of an sRGB colour, for comparisons.

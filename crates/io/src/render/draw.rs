@@ -30,6 +30,50 @@ struct Placed {
     ye: usize,
 }
 
+impl Placed {
+    /// The columns of row `y` that the shape may cover when grown by `grow`: all of
+    /// its box, or for a line only those near the part of the segment level with the
+    /// row (a long slanted line covers a thin band of its box). A superset of the
+    /// pixels of positive coverage, with a pixel to spare on every side; empty when
+    /// the start is past the end.
+    fn columns(&self, y: usize, grow: f64) -> (usize, usize) {
+        let Shape::Line { a, b, r } = self.shape else {
+            return (self.xs, self.xe);
+        };
+        // A pixel is covered when its centre is within `reach` of the segment, so
+        // the segment point nearest to it lies within `reach` along both axes.
+        let reach = r + 0.5 + grow + 1.0;
+        let yc = y as f64 + 0.5;
+        let (lo, hi) = if a[1] == b[1] {
+            if (a[1] - yc).abs() >= reach {
+                return (1, 0);
+            }
+            (a[0].min(b[0]), a[0].max(b[0]))
+        } else {
+            let t = |py: f64| ((py - a[1]) / (b[1] - a[1])).clamp(0.0, 1.0);
+            let (t0, t1) = (t(yc - reach), t(yc + reach));
+            let (x0, x1) = (a[0] + t0 * (b[0] - a[0]), a[0] + t1 * (b[0] - a[0]));
+            (x0.min(x1), x0.max(x1))
+        };
+        let first = (lo - reach - 0.5).floor();
+        let last = (hi + reach - 0.5).ceil();
+        if last < self.xs as f64 {
+            return (1, 0);
+        }
+        let xs = if first > self.xs as f64 {
+            first as usize
+        } else {
+            self.xs
+        };
+        let xe = if last < self.xe as f64 {
+            last as usize
+        } else {
+            self.xe
+        };
+        (xs, xe)
+    }
+}
+
 enum Shape {
     /// A segment of half-width `r` with round caps.
     Line {
@@ -178,7 +222,8 @@ impl Layer {
             let p = &self.shapes[k as usize];
             for y in p.ys.max(y0)..=p.ye.min(y0 + rows - 1) {
                 let row = &mut cov[(y - y0) * self.width..][..self.width];
-                for x in p.xs..=p.xe {
+                let (xs, xe) = p.columns(y, g);
+                for x in xs..=xe {
                     let c = (p.shape.coverage(x as f64 + 0.5, y as f64 + 0.5) + g).clamp(0.0, 1.0)
                         as f32;
                     if c > row[x] {
@@ -228,7 +273,7 @@ impl Layer {
                     let a = f64::from(c) * alpha;
                     for (channel, &target) in px.iter_mut().zip(&colour) {
                         let v = f64::from(*channel) * (1.0 - a) + f64::from(target) * a;
-                        *channel = v.round() as u8;
+                        *channel = round_u8(v);
                     }
                 }
             });
@@ -240,6 +285,22 @@ impl Layer {
         let all: Vec<u32> = (0..self.shapes.len() as u32).collect();
         self.rasterise(0, self.height, &all)
     }
+}
+
+/// `v.round() as u8` for a channel value `v` (rounding half away from zero, NaN and
+/// below 0 to 0, above 255 to 255), without the library call that `f64::round` is on
+/// processors without SSE4.1: the picture's loops round several values per pixel.
+#[inline]
+pub(crate) fn round_u8(v: f64) -> u8 {
+    if v.is_nan() || v <= 0.0 {
+        return 0;
+    }
+    if v >= 255.0 {
+        return 255;
+    }
+    // 0 < v < 255: the cast truncates, and the fraction is exact.
+    let i = v as u8;
+    i + u8::from(v - f64::from(i) >= 0.5)
 }
 
 /// The length of `(x, y)`. A plain square root: the drawing needs neither the overflow
@@ -289,6 +350,62 @@ mod tests {
             t.triangle(order);
             assert!(t.coverage_map()[4 * 20 + 4] > 0.99);
             assert_eq!(t.coverage_map()[15 * 20 + 15], 0.0);
+        }
+    }
+
+    #[test]
+    fn channel_rounding_is_the_library_rounding() {
+        let mut values = vec![f64::NAN, -1.0, -0.5, -0.0, 0.0, 254.5, 255.0, 255.4, 300.0];
+        for k in 0..=255 * 64 {
+            let v = f64::from(k) / 64.0;
+            values.extend([
+                v,
+                v.next_up(),
+                v.next_down(),
+                v + 0.5,
+                (v + 0.5).next_down(),
+            ]);
+        }
+        for v in values {
+            assert_eq!(round_u8(v), v.round() as u8, "{v:e}");
+        }
+    }
+
+    /// Only the columns near a line's segment are visited, and no covered pixel is
+    /// missed: the coverage equals that of every pixel of the box, for lines of every
+    /// slant, width and halo.
+    #[test]
+    fn lines_cover_the_same_pixels_as_their_whole_box() {
+        for grow in [0.0, 1.0, 2.5] {
+            let mut l = Layer::grown(64, 48, grow);
+            for k in 0..24 {
+                let angle = f64::from(k) * 0.27;
+                let c = [10.0 + 1.7 * f64::from(k), 8.0 + 1.3 * f64::from(k)];
+                let d = [9.0 * angle.cos(), 9.0 * angle.sin()];
+                let width = 0.5 + 0.2 * f64::from(k % 5);
+                l.line(
+                    [c[0] - d[0], c[1] - d[1]],
+                    [c[0] + d[0], c[1] + d[1]],
+                    width,
+                );
+            }
+            l.line([3.0, 40.2], [60.0, 40.2], 1.0);
+            l.line([30.5, -4.0], [30.5, 60.0], 1.3);
+            let g = l.grow;
+            let mut whole = vec![0.0_f32; 64 * 48];
+            for p in &l.shapes {
+                for y in p.ys..=p.ye {
+                    for x in p.xs..=p.xe {
+                        let c = (p.shape.coverage(x as f64 + 0.5, y as f64 + 0.5) + g)
+                            .clamp(0.0, 1.0) as f32;
+                        let px = &mut whole[y * 64 + x];
+                        *px = px.max(c);
+                    }
+                }
+            }
+            let banded = l.coverage_map();
+            assert!(banded.iter().filter(|&&c| c > 0.0).count() > 300);
+            assert_eq!(banded, whole, "halo {grow}");
         }
     }
 

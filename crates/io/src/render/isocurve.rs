@@ -69,6 +69,9 @@ pub(crate) fn isocurves_in(rows: Rows, phi: &[f64], levels: &[f64]) -> Vec<Segme
         .flat_map_iter(|y| {
             let (top, bottom) = (offset + y * stride, offset + (y + 1) * stride);
             let mut out = Vec::new();
+            // The first level above the last cell's lowest corner: neighbouring
+            // cells have close values, so it is found by a short walk from there.
+            let mut first = 0;
             for x in 0..width - 1 {
                 // Corners clockwise from top-left: a (x,y), b (x+1,y), c (x+1,y+1), d (x,y+1).
                 let v = [
@@ -83,7 +86,13 @@ pub(crate) fn isocurves_in(rows: Rows, phi: &[f64], levels: &[f64]) -> Vec<Segme
                 let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
                 let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
                 // A level crosses the cell when some corner is above it and some is not.
-                let first = levels.partition_point(|&l| l < lo);
+                // `first` becomes `levels.partition_point(|&l| l < lo)`.
+                while first > 0 && levels[first - 1] >= lo {
+                    first -= 1;
+                }
+                while first < levels.len() && levels[first] < lo {
+                    first += 1;
+                }
                 for &level in levels[first..].iter().take_while(|&&l| l < hi) {
                     cell_segments([x as f64, y as f64], v, level, &mut out);
                 }
