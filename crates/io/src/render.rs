@@ -236,7 +236,20 @@ pub fn render_field(view: &FieldView, opts: &RenderOptions) -> Result<RgbImage, 
     let mut img = RgbImage::from_pixel(out_w, out_h, Rgb(BAR_BACKGROUND));
     let sf = f64::from(s);
 
-    // Base colours, row by row in parallel.
+    // Base colours, row by row in parallel. The bilinear columns (left node, right
+    // node, weight of the right one) are the same on every row: computed once.
+    let columns: Vec<(usize, usize, f64)> = if s == 1 {
+        Vec::new()
+    } else {
+        (0..map_w)
+            .map(|px| {
+                let mx = (f64::from(px) + 0.5) / sf - 0.5;
+                let x0 = (mx.floor().max(0.0) as usize).min(w - 1);
+                let x1 = (x0 + 1).min(w - 1);
+                (x0, x1, (mx - x0 as f64).clamp(0.0, 1.0))
+            })
+            .collect()
+    };
     let row_bytes = 3 * out_w as usize;
     let buf: &mut [u8] = &mut img;
     buf.par_chunks_mut(row_bytes)
@@ -264,10 +277,7 @@ pub fn render_field(view: &FieldView, opts: &RenderOptions) -> Result<RgbImage, 
                     // One pixel per node: the bilinear weights below would be (1, 0, 0, 0).
                     colormap(normalise(view.phi[i]))
                 } else {
-                    let mx = (f64::from(px) + 0.5) / sf - 0.5;
-                    let x0 = (mx.floor().max(0.0) as usize).min(w - 1);
-                    let x1 = (x0 + 1).min(w - 1);
-                    let fx = (mx - x0 as f64).clamp(0.0, 1.0);
+                    let (x0, x1, fx) = columns[px as usize];
                     let mut sum = 0.0;
                     let mut weight = 0.0;
                     for (x, y, wt) in [
