@@ -324,3 +324,26 @@ fn gather_brings_a_dispersed_swarm_home_under_slide_motion() {
     .unwrap();
     assert_eq!(out.reached, out.agents, "{} of {}", out.reached, out.agents);
 }
+
+#[test]
+fn an_overall_memory_limit_bounds_the_pair_table_and_nothing_else() {
+    let Ok(PolicySpec::Gather(defaults)) = PolicySpec::from_name("gather") else {
+        panic!("gather is a policy");
+    };
+    let Ok(PolicySpec::Gather(p)) =
+        PolicySpec::from_name("gather").map(|s| s.within_memory(100 << 20))
+    else {
+        panic!("gather stays gather");
+    };
+    assert_eq!(p.pair_table_mb, 100);
+    assert_eq!(p.run_lengths, defaults.run_lengths);
+    // A limit above the policy's own leaves it as it is.
+    let Ok(PolicySpec::Gather(p)) =
+        PolicySpec::from_name("gather").map(|s| s.within_memory(u64::MAX))
+    else {
+        panic!("gather stays gather");
+    };
+    assert_eq!(p, defaults);
+    let critical = PolicySpec::from_name("critical").unwrap();
+    assert_eq!(critical.clone().within_memory(1), critical);
+}

@@ -183,6 +183,8 @@ pub struct Live {
     sim: SimParams,
     spec: PolicySpec,
     policy: Box<dyn Policy<2>>,
+    /// The overall memory limit (bytes) that a policy chosen later must keep to.
+    memory_limit: u64,
     spawn: Spawn,
     swarm: Swarm<2>,
     step: usize,
@@ -267,6 +269,7 @@ impl Live {
             sim: prepared.sim,
             spec: prepared.policy,
             policy,
+            memory_limit: u64::MAX,
             spawn,
             swarm,
             step: 0,
@@ -298,7 +301,9 @@ impl Live {
     pub fn from_scenario(scenario: Scenario, memory_limit: u64) -> Result<Self, ServerError> {
         let spawn = scenario.spawn.clone();
         let prepared = prepare(scenario, memory_limit)?;
-        Self::new(prepared, spawn)
+        let mut live = Self::new(prepared, spawn)?;
+        live.memory_limit = memory_limit;
+        Ok(live)
     }
 
     /// A live run of the built-in branch map (the paper's Fig. 5 channel) with
@@ -561,12 +566,14 @@ impl Live {
     /// # Errors
     /// An unknown name.
     pub fn set_policy(&mut self, name: &str) -> Result<(), ServerError> {
-        let spec = PolicySpec::from_name(name).map_err(|e| {
-            bad(format!(
-                "{e} (choose one of: {})",
-                PolicySpec::NAMES.join(", ")
-            ))
-        })?;
+        let spec = PolicySpec::from_name(name)
+            .map_err(|e| {
+                bad(format!(
+                    "{e} (choose one of: {})",
+                    PolicySpec::NAMES.join(", ")
+                ))
+            })?
+            .within_memory(self.memory_limit);
         self.policy = spec.build::<2>().map_err(core("the policy"))?;
         self.spec = spec;
         self.state_version += 1;

@@ -51,10 +51,11 @@ pub fn controller(args: &ControlArgs) -> Result<Controller<2>> {
 
 /// The policy the flags name.
 fn policy_spec(args: &ControlArgs) -> Result<PolicySpec> {
-    Ok(match args.policy.as_deref() {
+    let spec = match args.policy.as_deref() {
         Some(name) => PolicySpec::from_name(name)?,
         None => PolicySpec::default_for(args.motion.motion()),
-    })
+    };
+    Ok(spec.within_memory(crate::output::memory_limit()))
 }
 
 /// The simulation settings the flags give.

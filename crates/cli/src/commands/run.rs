@@ -288,6 +288,10 @@ pub fn run(args: &RunArgs) -> Result<()> {
             PolicySpec::from_name(name)?
         }],
     };
+    let policies: Vec<PolicySpec> = policies
+        .into_iter()
+        .map(|p| p.within_memory(memory_limit()))
+        .collect();
     if let Some(n) = args.trials.trials {
         check_memory(&loaded, rayon::current_num_threads().min(n), Some(n))?;
         let outs = super::trials::prepare_outputs(

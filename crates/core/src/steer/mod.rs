@@ -216,6 +216,21 @@ impl PolicySpec {
         }
     }
 
+    /// This policy with its own memory bounded by `bytes`: `gather`'s pair table
+    /// ([`GatherParams::pair_table_mb`]) is built only when it fits in both limits
+    /// (a caller's overall memory limit, e.g. `--max-memory`). Other policies keep
+    /// nothing that large and are returned as they are.
+    pub fn within_memory(self, bytes: u64) -> Self {
+        match self {
+            Self::Gather(mut p) => {
+                let mb = usize::try_from(bytes >> 20).unwrap_or(usize::MAX);
+                p.pair_table_mb = p.pair_table_mb.min(mb);
+                Self::Gather(p)
+            }
+            other => other,
+        }
+    }
+
     /// Names accepted by [`PolicySpec::from_name`].
     pub const NAMES: [&'static str; 10] = [
         "critical",

@@ -213,7 +213,7 @@ pub fn prepare(scenario: Scenario, limit: u64) -> Result<Prepared, IoError> {
         .map_err(|e| core_key(&cx, "spawn", e))?;
     check_start(&field, &start, &scenario.spawn, &cx)?;
     Ok(Prepared {
-        policy: scenario.policy(),
+        policy: scenario.policy().within_memory(limit),
         name: scenario.name,
         field,
         solver,
