@@ -5,8 +5,9 @@
 //! observed positions (and, when it moves, the target) and answers the direction to
 //! apply now. The policy decides on a thread of its own, so that no answer waits for a
 //! long plan: the controller waits for the policy's answer at most `budget` less a
-//! small margin (a tenth of it, 2 ms at most, for the work after the decision and a
-//! late wake-up of the answering thread) (and tells
+//! margin (a tenth of it, 2 ms at most, for the work after the decision, plus the
+//! largest delay with which the answering thread woke up from its recent waits: on a
+//! busy or virtual machine a sleeping thread can be woken milliseconds late) (and tells
 //! a searching policy, through [`StepContext::deadline`](crate::steer::StepContext::deadline), when to stop), and when the
 //! policy is still planning it answers at once — under slide motion with the desired
 //! direction of the robot farthest from the target (the
@@ -159,6 +160,37 @@ pub struct Controller<const D: usize> {
     replan_pending: bool,
     step: usize,
     solves: usize,
+    /// How late the answering thread woke from its recent timed waits.
+    wake_ups: WakeUps,
+}
+
+/// How late a thread woke from its last few timed waits: what the deadline keeps in
+/// hand for the next one.
+#[derive(Debug, Clone, Default)]
+struct WakeUps {
+    /// The most recent delays, oldest first.
+    late: std::collections::VecDeque<Duration>,
+}
+
+impl WakeUps {
+    /// Waits remembered.
+    const KEPT: usize = 32;
+
+    /// A wait that should have ended at `due` ended at `now`.
+    fn record(&mut self, due: Instant, now: Instant) {
+        if self.late.len() == Self::KEPT {
+            self.late.pop_front();
+        }
+        self.late.push_back(now.saturating_duration_since(due));
+    }
+
+    /// How long before the end of `budget` to stop waiting for the policy: a tenth of
+    /// the budget (2 ms at most) plus the largest recent delay, half the budget at
+    /// most.
+    fn margin(&self, budget: Duration) -> Duration {
+        let late = self.late.iter().max().copied().unwrap_or_default();
+        ((budget / 10).min(ANSWER_MARGIN) + late).min(budget / 2)
+    }
 }
 
 impl<const D: usize> Controller<D> {
@@ -221,6 +253,7 @@ impl<const D: usize> Controller<D> {
             replan_pending: false,
             step: 0,
             solves: 1,
+            wake_ups: WakeUps::default(),
         })
     }
 
@@ -251,7 +284,7 @@ impl<const D: usize> Controller<D> {
         // spent, which leaves time for the prediction below and for a late wake-up.
         let deadline = self
             .budget
-            .map(|b| Instant::now() + b - (b / 10).min(ANSWER_MARGIN));
+            .map(|b| Instant::now() + b - self.wake_ups.margin(b));
         if let Some((i, p)) = positions
             .iter()
             .enumerate()
@@ -461,7 +494,7 @@ impl<const D: usize> Controller<D> {
 
     /// The next reply, waiting until `deadline` at most (`None`: for as long as it
     /// takes).
-    fn receive(&self, deadline: Option<Instant>) -> Result<Option<Reply<D>>, CoreError> {
+    fn receive(&mut self, deadline: Option<Instant>) -> Result<Option<Reply<D>>, CoreError> {
         let stopped = || planner_stopped("it ended unexpectedly");
         match deadline {
             None => self.replies.recv().map(Some).map_err(|_| stopped()),
@@ -476,7 +509,10 @@ impl<const D: usize> Controller<D> {
                 }
                 match self.replies.recv_timeout(left) {
                     Ok(r) => Ok(Some(r)),
-                    Err(RecvTimeoutError::Timeout) => Ok(None),
+                    Err(RecvTimeoutError::Timeout) => {
+                        self.wake_ups.record(d, Instant::now());
+                        Ok(None)
+                    }
                     Err(RecvTimeoutError::Disconnected) => Err(stopped()),
                 }
             }
@@ -507,5 +543,46 @@ fn planner_stopped(why: &str) -> CoreError {
     CoreError::SolverFailed {
         solver: "control planner",
         reason: format!("the planning thread stopped: {why}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_margin_keeps_the_recent_worst_wake_up_in_hand() {
+        let budget = Duration::from_millis(20);
+        let mut w = WakeUps::default();
+        assert_eq!(
+            w.margin(budget),
+            Duration::from_millis(2),
+            "a tenth, 2 ms at most"
+        );
+        assert_eq!(
+            w.margin(Duration::from_millis(5)),
+            Duration::from_micros(500)
+        );
+        let t = Instant::now();
+        w.record(t, t + Duration::from_millis(3));
+        w.record(t, t + Duration::from_millis(1));
+        // A wait that ended early (the clock read before the deadline) counts as 0.
+        w.record(t + Duration::from_millis(1), t);
+        assert_eq!(
+            w.margin(budget),
+            Duration::from_millis(5),
+            "2 ms + the worst 3 ms"
+        );
+        w.record(t, t + Duration::from_millis(40));
+        assert_eq!(
+            w.margin(budget),
+            Duration::from_millis(10),
+            "half the budget at most"
+        );
+        // Once enough punctual waits follow, the late ones are forgotten.
+        for _ in 0..WakeUps::KEPT {
+            w.record(t, t);
+        }
+        assert_eq!(w.margin(budget), Duration::from_millis(2));
     }
 }
