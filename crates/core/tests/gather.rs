@@ -347,3 +347,43 @@ fn an_overall_memory_limit_bounds_the_pair_table_and_nothing_else() {
     let critical = PolicySpec::from_name("critical").unwrap();
     assert_eq!(critical.clone().within_memory(1), critical);
 }
+
+/// Under slide motion `gather` plans in an approximate cell world whose plans can stop
+/// coming true (on this tree from its 68 tips every repaired plan promised the same
+/// end for thousands of steps, and no robot came home); it then escorts the farthest
+/// robot by its own desired direction, so every robot arrives.
+#[test]
+fn gather_under_slide_motion_escorts_when_its_plans_stall() {
+    let m = maps::vessel(300, 1).unwrap();
+    let start = m.robots_at_tips(136, 1);
+    let target = Target {
+        position: m.target,
+        radius: m.target_radius,
+    };
+    let params = FieldParams {
+        pde: Pde::Harmonic,
+        ..FieldParams::default()
+    };
+    let field = FieldSolver::new(m.canvas.into_grid(), params)
+        .unwrap()
+        .solve(&target)
+        .unwrap();
+    let mut p = PolicySpec::from_name("gather")
+        .unwrap()
+        .build::<2>()
+        .unwrap();
+    let mut swarm = Swarm::new(&field, start).unwrap();
+    let params = SimParams {
+        max_steps: 3000,
+        ..SimParams::default()
+    };
+    let out = simulate(
+        &field,
+        &mut swarm,
+        Driver::Policy(p.as_mut()),
+        &params,
+        |_, _, _| {},
+    )
+    .unwrap();
+    assert_eq!(out.reached, out.agents, "{} of {}", out.reached, out.agents);
+}

@@ -24,6 +24,13 @@
 //! length to beat. A search that finds nothing shorter is followed by a pause of up
 //! to `pause_limit` steps before the next (doubling while searches keep failing),
 //! and in a closed loop with a time budget the search stops at the deadline.
+//!
+//! Under slide motion the cell world is an approximation and its plans can stop
+//! coming true: each step's repair then promises no earlier end than before. When no
+//! kept sequence has promised an earlier end for 64 steps, the policy escorts the
+//! robot farthest from the target by that robot's own desired direction (until it
+//! arrives, or for three times its remaining distance plus 50 steps) and then plans
+//! afresh.
 
 use std::collections::{HashSet, VecDeque};
 use std::time::Instant;
@@ -33,7 +40,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::CoreError;
 use crate::motion::cells::{CellWorld, Occupied, PairSteps};
-use crate::steer::{Policy, StepContext};
+use crate::steer::{Policy, StepContext, snap};
 
 use super::dsp::DspDecider;
 use super::{Decider, WorldCache, holds, occupied_of, roll_out, walk_home};
@@ -291,6 +298,12 @@ pub struct Gather<const D: usize> {
     /// Hashes of the last states met in an approximate world (slide motion), to
     /// notice the swarm going round in a cycle.
     recent: VecDeque<u64>,
+    /// In an approximate world: the earliest step at which a kept sequence promised
+    /// to end, and the step it was promised at.
+    promise: Option<(usize, usize)>,
+    /// An escort of one robot (its index) by its own desired direction, until a step:
+    /// what an approximate world falls back on when its plans stop coming closer.
+    escort: Option<(usize, usize)>,
 }
 
 impl<const D: usize> Gather<D> {
@@ -329,6 +342,8 @@ impl<const D: usize> Gather<D> {
             failures: 0,
             pairs: None,
             recent: VecDeque::new(),
+            promise: None,
+            escort: None,
         })
     }
 }
@@ -565,6 +580,14 @@ impl<const D: usize> Gather<D> {
 const CYCLE_WINDOW: usize = 32;
 const CYCLE_HOLD: usize = 32;
 
+/// Steps without an earlier promised end after which an approximate world's plans
+/// count as stalled (every repair pushes the end back as far as the swarm came).
+const STALL_STEPS: usize = 64;
+
+/// An escort lasts until its robot has arrived, or at most this many times the robot's
+/// remaining distance over the speed, plus 50 steps.
+const ESCORT_SLACK: f64 = 3.0;
+
 impl<const D: usize> Gather<D> {
     /// Whether `occ` was met in the last [`CYCLE_WINDOW`] steps (and remember it).
     fn revisits(&mut self, occ: &Occupied) -> bool {
@@ -581,6 +604,56 @@ impl<const D: usize> Gather<D> {
     }
 }
 
+impl<const D: usize> Gather<D> {
+    /// Whether the kept sequences have not promised an earlier end for
+    /// [`STALL_STEPS`] steps (and remember the promise of this one).
+    fn stalled(&mut self, step: usize) -> bool {
+        let end = step + self.kept.len();
+        match self.promise {
+            Some((best, _)) if end >= best => {}
+            _ => self.promise = Some((end, step)),
+        }
+        self.promise
+            .is_some_and(|(_, since)| step - since > STALL_STEPS)
+    }
+
+    /// Escort the robot farthest from the target by its own desired direction, and
+    /// plan afresh afterwards.
+    fn start_escort(&mut self, ctx: &StepContext<'_, D>) {
+        let far = ctx
+            .agents
+            .iter()
+            .filter(|a| a.desired.iter().any(|&x| x != 0.0))
+            .fold(None::<&crate::steer::Agent<D>>, |b, a| match b {
+                Some(b) if b.remaining >= a.remaining => Some(b),
+                _ => Some(a),
+            });
+        self.escort = far.map(|a| {
+            let steps = (ESCORT_SLACK * a.remaining / ctx.speed) as usize + 50;
+            (a.index, ctx.step + steps)
+        });
+        self.kept.clear();
+        self.promise = None;
+        self.predicted = None;
+        self.recent.clear();
+    }
+
+    /// The escort's direction, while it lasts.
+    fn escorting(&mut self, ctx: &StepContext<'_, D>) -> Option<[f64; D]> {
+        let (i, until) = self.escort?;
+        let a = ctx.agents.iter().find(|a| a.index == i);
+        match a {
+            Some(a) if ctx.step < until && a.desired.iter().any(|&x| x != 0.0) => {
+                Some(snap(ctx.robots.command_for(a.desired), ctx.allowed))
+            }
+            _ => {
+                self.escort = None;
+                None
+            }
+        }
+    }
+}
+
 impl<const D: usize> Policy<D> for Gather<D> {
     fn name(&self) -> &'static str {
         "gather"
@@ -588,9 +661,13 @@ impl<const D: usize> Policy<D> for Gather<D> {
 
     fn replan(&mut self) {
         self.predicted = None;
+        self.promise = None;
     }
 
     fn direction(&mut self, ctx: &StepContext<'_, D>) -> [f64; D] {
+        if let Some(u) = self.escorting(ctx) {
+            return u;
+        }
         let mut cache = std::mem::take(&mut self.cache);
         let (world, fresh) = cache.get(ctx);
         let occ = occupied_of(world, ctx);
@@ -636,6 +713,11 @@ impl<const D: usize> Policy<D> for Gather<D> {
                 self.improve(world, &occ, ctx.deadline);
             }
             self.committed = self.committed.saturating_sub(1);
+            if !world.is_lattice() && self.stalled(ctx.step) {
+                self.start_escort(ctx);
+                self.cache = cache;
+                return self.escorting(ctx).unwrap_or([0.0; D]);
+            }
             match self.kept.pop_front() {
                 Some(m) => {
                     self.predicted = Some(world.step(&occ, m as usize));
