@@ -345,6 +345,57 @@ fn a_new_target_on_a_prepared_map_equals_a_fresh_solve() {
     ));
 }
 
+/// Two rooms with no door between them: a target in one leaves every row of the
+/// other without unknowns. Solving for the top room and then for the bottom one
+/// (the solver keeps its work vectors between solves) gives, bit for bit, what a
+/// fresh solver gives, for both operators and warm re-solves alike.
+#[test]
+fn solves_in_turn_on_disjoint_rooms_equal_fresh_solves() {
+    let (w, h) = (90, 80);
+    let free: Vec<bool> = (0..w * h).map(|i| !(38..42).contains(&(i / w))).collect();
+    let grid = std::sync::Arc::new(Grid2::new([w, h], &free).unwrap());
+    let (top, bottom) = (Target::point([20.0, 10.0]), Target::point([70.0, 70.0]));
+    for pde in [Pde::Harmonic, Pde::Biharmonic] {
+        let p = params(pde, SolverKind::Multigrid);
+        let solver = FieldSolver::new(grid.clone(), p.clone()).unwrap();
+        let first = solver.solve(&top).unwrap();
+        let second = solver.solve(&bottom).unwrap();
+        let warm = solver.retarget(&second, &top).unwrap();
+        let fresh = |t: &Target<2>| {
+            FieldSolver::new(grid.clone(), p.clone())
+                .unwrap()
+                .solve(t)
+                .unwrap()
+        };
+        let fresh_warm = FieldSolver::new(grid.clone(), p.clone())
+            .unwrap()
+            .retarget(&second, &top)
+            .unwrap();
+        let differing = |a: &Field<2>, b: &Field<2>| {
+            let (a, b) = (a.phi_array(), b.phi_array());
+            a.iter()
+                .zip(&b)
+                .filter(|(x, y)| x.to_bits() != y.to_bits())
+                .count()
+        };
+        assert!(
+            second.stats().unreachable_nodes > 0,
+            "{pde:?}: the rooms must be apart"
+        );
+        for (name, a, b) in [
+            ("first solve", &first, &fresh(&top)),
+            ("the other room", &second, &fresh(&bottom)),
+            ("warm re-solve", &warm, &fresh_warm),
+        ] {
+            assert_eq!(
+                differing(a, b),
+                0,
+                "{pde:?}, {name}: values differ from a fresh solver's"
+            );
+        }
+    }
+}
+
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
     let m = disks();

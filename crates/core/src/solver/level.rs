@@ -99,31 +99,63 @@ impl<const D: usize> Level<D> {
     }
 
     /// `y = b − A x` on the unknowns (with `b = None`: `y = A x`), zero elsewhere.
-    ///
-    /// Row by row, one stencil entry at a time: each entry is a contiguous
-    /// multiply-add over the row, which the compiler vectorises.
     pub(crate) fn apply(&self, x: &[f64], b: Option<&[f64]>, y: &mut [f64]) {
+        let finish = match b {
+            Some(b) => Finish::Residual(b),
+            None => Finish::Product,
+        };
+        self.rows(x, finish, y, |_, _| 0.0);
+    }
+
+    /// `y = A x` on the unknowns, zero elsewhere, and `xᵀ A x` from the same pass
+    /// (summed per row, the rows in order: the same with any thread count).
+    pub(crate) fn apply_dot(&self, x: &[f64], y: &mut [f64]) -> f64 {
+        self.rows(x, Finish::Product, y, lanes_dot).iter().sum()
+    }
+
+    /// One damped Jacobi sweep `out = x + s D⁻¹ (b − A x)` on the unknowns, zero
+    /// elsewhere (`x` must be zero away from the unknowns): the residual, its scaling
+    /// and the update in one pass instead of three.
+    pub(crate) fn jacobi(&self, x: &[f64], b: &[f64], s: f64, out: &mut [f64]) {
+        self.rows(x, Finish::Jacobi { b, s }, out, |_, _| 0.0);
+    }
+
+    /// Row by row: `y = A x` and then `finish` on each active row (rows without
+    /// unknowns are cleared; the padding columns are never written); returns
+    /// `row_value(x row, y row)` of every row (0 for inactive ones), in row order. The constant stencil is summed in one pass per
+    /// row (its entries unrolled); stored coefficients one entry at a time, each a
+    /// contiguous multiply-add over the row, which the compiler vectorises.
+    fn rows(
+        &self,
+        x: &[f64],
+        finish: Finish<'_>,
+        y: &mut [f64],
+        row_value: impl Fn(&[f64], &[f64]) -> f64 + Sync,
+    ) -> Vec<f64> {
         let rl = self.layout.row_len();
         let (pad, w, len) = (self.layout.pad, self.layout.shape[0], self.layout.len);
         y.par_chunks_mut(rl)
             .enumerate()
             .with_min_len(min_rows(rl))
-            .for_each(|(q, yrow)| {
+            .map(|(q, yrow)| {
                 if !self.active[q] {
-                    return;
+                    // Cleared, so that vectors kept from a solve with other unknowns
+                    // hold nothing stale here.
+                    yrow.fill(0.0);
+                    return 0.0;
                 }
                 let base = q * rl + pad;
                 let yr = &mut yrow[pad..pad + w];
+                let row = RowFinish {
+                    m: &self.mask[base..base + w],
+                    dinv: &self.dinv[base..base + w],
+                    x: &x[base..base + w],
+                    finish: finish.row(base, w),
+                };
                 match &self.coefs {
                     Coefs::Const(c) => {
-                        yr.fill(0.0);
-                        for (&c, &o) in c.iter().zip(&self.offsets) {
-                            let start = (base as isize + o) as usize;
-                            let xs = &x[start..start + w];
-                            for (y, &xv) in yr.iter_mut().zip(xs) {
-                                *y += c * xv;
-                            }
-                        }
+                        let starts = self.offsets.iter().map(|&o| (base as isize + o) as usize);
+                        const_row(c, starts, x, yr, &row);
                     }
                     Coefs::Stored(st) => {
                         // The centre, then each stored entry and its mirror.
@@ -143,24 +175,12 @@ impl<const D: usize> Level<D> {
                                 *y += f64::from(a) * u + f64::from(b) * d;
                             }
                         }
+                        row.finish_all(yr);
                     }
                 }
-                let m = &self.mask[base..base + w];
-                match b {
-                    Some(b) => {
-                        for ((y, &m), &bv) in yr.iter_mut().zip(m).zip(&b[base..base + w]) {
-                            *y = if m { bv - *y } else { 0.0 };
-                        }
-                    }
-                    None => {
-                        for (y, &m) in yr.iter_mut().zip(m) {
-                            if !m {
-                                *y = 0.0;
-                            }
-                        }
-                    }
-                }
-            });
+                row_value(&x[base..base + w], yr)
+            })
+            .collect()
     }
 
     /// Chebyshev polynomial smoothing of `A x = b` with Jacobi scaling, `degree`
@@ -172,7 +192,7 @@ impl<const D: usize> Level<D> {
     pub(crate) fn smooth(
         &self,
         b: &[f64],
-        x: &mut [f64],
+        x: &mut Vec<f64>,
         zero: bool,
         s: &mut Scratch,
         degree: usize,
@@ -183,20 +203,29 @@ impl<const D: usize> Level<D> {
         let delta = 0.5 * (lmax - lmin);
         let sigma = theta / delta;
         let mut rho = 1.0 / sigma;
-        // d = D⁻¹ r / θ with r = b − A x
+        // d = D⁻¹ r / θ with r = b − A x (a product: no division per node)
+        let inv_theta = 1.0 / theta;
         if zero && degree == 1 {
             // Plain damped Jacobi from zero: one pass.
-            zip2(x, b, &self.dinv, |x, b, di| *x = b * di / theta);
+            zip2(x, b, &self.dinv, |x, b, di| *x = b * di * inv_theta);
+            return;
+        }
+        if !zero && degree == 1 {
+            // One damped Jacobi sweep, fused; `s.r` takes the old `x`.
+            self.jacobi(x, b, inv_theta, &mut s.r);
+            std::mem::swap(x, &mut s.r);
             return;
         }
         if zero {
-            zip2(&mut s.d, b, &self.dinv, |d, b, di| *d = b * di / theta);
+            zip2(&mut s.d, b, &self.dinv, |d, b, di| *d = b * di * inv_theta);
             if degree > 1 {
                 s.r.copy_from_slice(b);
             }
         } else {
             self.apply(x, Some(b), &mut s.r);
-            zip2(&mut s.d, &s.r, &self.dinv, |d, r, di| *d = r * di / theta);
+            zip2(&mut s.d, &s.r, &self.dinv, |d, r, di| {
+                *d = r * di * inv_theta
+            });
         }
         for step in 0..degree {
             if zero && step == 0 {
@@ -295,10 +324,19 @@ impl Scratch {
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.par_chunks(CHUNK)
         .zip(b.par_chunks(CHUNK))
-        .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>())
+        .map(|(x, y)| lanes_dot(x, y))
         .collect::<Vec<f64>>()
         .iter()
         .sum()
+}
+
+/// Partial sums per reduction: term `k` of a chunk goes into sum `k mod LANES`, so
+/// that the adds of a pass vectorise instead of waiting on each other; the result
+/// still depends only on the chunking, never on the threads.
+const LANES: usize = 4;
+
+fn lanes_total(acc: [f64; LANES]) -> f64 {
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
 /// The CG update `x += α p`, `r −= α A p`, returning `‖r‖²` (one fused pass,
@@ -309,17 +347,147 @@ pub(crate) fn cg_update(x: &mut [f64], r: &mut [f64], p: &[f64], ap: &[f64], alp
         .zip(p.par_chunks(CHUNK))
         .zip(ap.par_chunks(CHUNK))
         .map(|(((x, r), p), ap)| {
-            let mut rr = 0.0;
-            for (((x, r), &p), &ap) in x.iter_mut().zip(r.iter_mut()).zip(p).zip(ap) {
+            let update = |x: &mut f64, r: &mut f64, p: f64, ap: f64| {
                 *x += alpha * p;
                 *r -= alpha * ap;
-                rr += *r * *r;
+                *r * *r
+            };
+            let mut acc = [0.0f64; LANES];
+            let xs = x.chunks_exact_mut(LANES);
+            let rs = r.chunks_exact_mut(LANES);
+            let (ps, aps) = (p.chunks_exact(LANES), ap.chunks_exact(LANES));
+            let mut tail = 0.0;
+            for (((x, r), &p), &ap) in xs
+                .into_remainder()
+                .iter_mut()
+                .zip(rs.into_remainder().iter_mut())
+                .zip(ps.remainder())
+                .zip(aps.remainder())
+            {
+                tail += update(x, r, p, ap);
             }
-            rr
+            let (xs, rs) = (x.chunks_exact_mut(LANES), r.chunks_exact_mut(LANES));
+            for (((x, r), p), ap) in xs.zip(rs).zip(ps).zip(aps) {
+                for k in 0..LANES {
+                    acc[k] += update(&mut x[k], &mut r[k], p[k], ap[k]);
+                }
+            }
+            lanes_total(acc) + tail
         })
         .collect::<Vec<f64>>()
         .iter()
         .sum()
+}
+
+/// What a row pass of [`Level::rows`] makes of `A x`.
+#[derive(Clone, Copy)]
+enum Finish<'a> {
+    /// `A x`.
+    Product,
+    /// `b − A x`.
+    Residual(&'a [f64]),
+    /// `x + s D⁻¹ (b − A x)`.
+    Jacobi { b: &'a [f64], s: f64 },
+}
+
+impl<'a> Finish<'a> {
+    fn row(self, base: usize, w: usize) -> Finish<'a> {
+        match self {
+            Finish::Product => Finish::Product,
+            Finish::Residual(b) => Finish::Residual(&b[base..base + w]),
+            Finish::Jacobi { b, s } => Finish::Jacobi {
+                b: &b[base..base + w],
+                s,
+            },
+        }
+    }
+}
+
+/// One row's view for [`Finish`]: its mask, D⁻¹ and `x`, and the row of `b`.
+struct RowFinish<'a> {
+    m: &'a [bool],
+    dinv: &'a [f64],
+    x: &'a [f64],
+    finish: Finish<'a>,
+}
+
+impl RowFinish<'_> {
+    /// `y_j ← finish(A x)_j` on the row, 0 off the unknowns.
+    #[inline]
+    fn finish_all(&self, y: &mut [f64]) {
+        self.each(y, |_, ax| ax);
+    }
+
+    /// For every node `j` of the row: `y_j ← finish(ax(j, y_j))` (0 off the
+    /// unknowns).
+    #[inline(always)]
+    fn each(&self, y: &mut [f64], ax: impl Fn(usize, f64) -> f64) {
+        let w = y.len();
+        let (m, dinv, x) = (&self.m[..w], &self.dinv[..w], &self.x[..w]);
+        match self.finish {
+            Finish::Product => {
+                for j in 0..w {
+                    y[j] = if m[j] { ax(j, y[j]) } else { 0.0 };
+                }
+            }
+            Finish::Residual(b) => {
+                let b = &b[..w];
+                for j in 0..w {
+                    y[j] = if m[j] { b[j] - ax(j, y[j]) } else { 0.0 };
+                }
+            }
+            Finish::Jacobi { b, s } => {
+                let b = &b[..w];
+                for j in 0..w {
+                    let r = if m[j] { b[j] - ax(j, y[j]) } else { 0.0 };
+                    y[j] = x[j] + r * dinv[j] * s;
+                }
+            }
+        }
+    }
+}
+
+/// `y = finish(Σ_e c_e x[start_e ..])` over one row, one stencil entry at a time:
+/// each entry is a contiguous multiply-add over the row, which the compiler
+/// vectorises (the row stays in the first-level cache).
+fn const_row(
+    c: &[f64],
+    starts: impl Iterator<Item = usize>,
+    x: &[f64],
+    y: &mut [f64],
+    row: &RowFinish<'_>,
+) {
+    let w = y.len();
+    let mut starts = starts.zip(c);
+    if let Some((s, &c)) = starts.next() {
+        for (y, &xv) in y.iter_mut().zip(&x[s..s + w]) {
+            *y = c * xv;
+        }
+    }
+    for (s, &c) in starts {
+        for (y, &xv) in y.iter_mut().zip(&x[s..s + w]) {
+            *y += c * xv;
+        }
+    }
+    row.finish_all(y);
+}
+
+/// `Σ x_j y_j` in [`LANES`] partial sums.
+fn lanes_dot(x: &[f64], y: &[f64]) -> f64 {
+    let mut acc = [0.0f64; LANES];
+    let (xs, ys) = (x.chunks_exact(LANES), y.chunks_exact(LANES));
+    let tail: f64 = xs
+        .remainder()
+        .iter()
+        .zip(ys.remainder())
+        .map(|(p, q)| p * q)
+        .sum();
+    for (x, y) in xs.zip(ys) {
+        for k in 0..LANES {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    lanes_total(acc) + tail
 }
 
 /// Parallel element-wise `f(a, b)`.

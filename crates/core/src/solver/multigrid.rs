@@ -43,6 +43,10 @@ pub(crate) struct Hierarchy<const D: usize> {
     coarse: Vec<Level<D>>,
     bottom: DirectSolver,
     smoothing: Smoothing,
+    /// The work vectors of the last solve, kept for the next one (a re-solve for a
+    /// moved target then touches no fresh memory); a solve that finds them taken by
+    /// another thread makes its own.
+    spare: std::sync::Mutex<Option<Work>>,
 }
 
 /// Outcome of a PCG solve.
@@ -81,6 +85,7 @@ impl<const D: usize> Hierarchy<D> {
             coarse,
             bottom,
             smoothing,
+            spare: std::sync::Mutex::new(None),
         }))
     }
 
@@ -105,10 +110,30 @@ impl<const D: usize> Hierarchy<D> {
         max_iterations: usize,
     ) -> Convergence {
         let n = b.len();
-        let mut work = Work::new(fine, &self.coarse);
+        let spare = self.spare.lock().ok().and_then(|mut s| s.take());
+        let mut work = match spare {
+            Some(w) if w.fine.r.len() == n => w,
+            _ => Work::new(fine, &self.coarse),
+        };
+        let c = self.pcg_with(fine, b, x, tol, max_iterations, &mut work);
+        if let Ok(mut s) = self.spare.lock() {
+            *s = Some(work);
+        }
+        c
+    }
+
+    fn pcg_with(
+        &self,
+        fine: &Level<D>,
+        b: &[f64],
+        x: &mut [f64],
+        tol: f64,
+        max_iterations: usize,
+        work: &mut Work,
+    ) -> Convergence {
         let bnorm = dot(b, b).sqrt();
-        let mut r = vec![0.0; n];
-        fine.apply(x, Some(b), &mut r);
+        let Work { r, z, p, ap, .. } = work;
+        fine.apply(x, Some(b), r);
         if bnorm == 0.0 {
             // The solution is zero (whatever the initial guess).
             x.fill(0.0);
@@ -117,16 +142,19 @@ impl<const D: usize> Hierarchy<D> {
                 residual: 0.0,
             };
         }
-        let mut z = vec![0.0; n];
-        self.vcycle(fine, &r, &mut z, &mut work);
-        let mut p = z.clone();
-        let mut ap = vec![0.0; n];
+        let (mut r, mut z, mut p, mut ap) = (
+            std::mem::take(r),
+            std::mem::take(z),
+            std::mem::take(p),
+            std::mem::take(ap),
+        );
+        self.vcycle(fine, &r, &mut z, work);
+        p.copy_from_slice(&z);
         let mut rz = dot(&r, &z);
         let mut iterations = 0;
         let mut rnorm = dot(&r, &r).sqrt();
         while rnorm > tol * bnorm && iterations < max_iterations {
-            fine.apply(&p, None, &mut ap);
-            let pap = dot(&p, &ap);
+            let pap = fine.apply_dot(&p, &mut ap);
             if pap <= 0.0 || !pap.is_finite() {
                 break;
             }
@@ -136,7 +164,7 @@ impl<const D: usize> Hierarchy<D> {
             if rnorm <= tol * bnorm {
                 break;
             }
-            self.vcycle(fine, &r, &mut z, &mut work);
+            self.vcycle(fine, &r, &mut z, work);
             let rz_new = dot(&r, &z);
             let beta = rz_new / rz;
             rz = rz_new;
@@ -144,14 +172,16 @@ impl<const D: usize> Hierarchy<D> {
         }
         // Report the true residual, not the recurrence's.
         fine.apply(x, Some(b), &mut r);
+        let residual = dot(&r, &r).sqrt() / bnorm;
+        (work.r, work.z, work.p, work.ap) = (r, z, p, ap);
         Convergence {
             iterations,
-            residual: dot(&r, &r).sqrt() / bnorm,
+            residual,
         }
     }
 
     /// One V-cycle: `z ≈ A⁻¹ r` on the finest level.
-    fn vcycle(&self, fine: &Level<D>, r: &[f64], z: &mut [f64], work: &mut Work) {
+    fn vcycle(&self, fine: &Level<D>, r: &[f64], z: &mut Vec<f64>, work: &mut Work) {
         let Smoothing { degree, ratio, .. } = self.smoothing;
         fine.smooth(r, z, true, &mut work.fine, degree, ratio);
         fine.apply(z, Some(r), &mut work.fine.r);
@@ -205,6 +235,11 @@ impl<const D: usize> Hierarchy<D> {
 
 /// Work vectors of a solve.
 struct Work {
+    /// The CG vectors.
+    r: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    ap: Vec<f64>,
     fine: Scratch,
     levels: Vec<CoarseWork>,
 }
@@ -217,8 +252,13 @@ struct CoarseWork {
 
 impl Work {
     fn new<const D: usize>(fine: &Level<D>, coarse: &[Level<D>]) -> Self {
+        let n = fine.layout.len;
         Self {
-            fine: Scratch::new(fine.layout.len),
+            r: vec![0.0; n],
+            z: vec![0.0; n],
+            p: vec![0.0; n],
+            ap: vec![0.0; n],
+            fine: Scratch::new(n),
             levels: coarse
                 .iter()
                 .map(|l| CoarseWork {
@@ -276,82 +316,104 @@ fn parents<const D: usize>(s: [isize; D]) -> Vec<([isize; D], f64)> {
     out
 }
 
-/// `b_c = Pᵀ r_f` on the coarse unknowns.
-fn restrict<const D: usize>(fine: &Level<D>, coarse: &Level<D>, rf: &[f64], bc: &mut [f64]) {
-    let kids: Vec<(isize, f64)> = children(&fine.layout)
+/// The fine rows (axes ≥ 1) below coarse row `c` that the restriction reads: the
+/// rows `2c + o` for `o ∈ {-1, 0, 1}^(D-1)`, each as the fine index of its node
+/// x = 0, with the product of its weights (1 on an even offset, ½ on an odd one).
+fn restriction_rows<const D: usize>(fine: &Layout<D>, c: [usize; D]) -> Vec<(usize, f64)> {
+    let base = fine_row_base(fine, c);
+    box_offsets::<D>(1)
         .into_iter()
-        .map(|(_, o, w)| (o, w))
-        .collect();
+        .filter(|o| o[0] == 0)
+        .map(|o| {
+            let w = o.iter().map(|&c| if c == 0 { 1.0 } else { 0.5 }).product();
+            ((base as isize + fine.offset(o)) as usize, w)
+        })
+        .collect()
+}
+
+/// `b_c = Pᵀ r_f` on the coarse unknowns, row by row: each fine row below a coarse
+/// row is restricted along x (weights ½, 1, ½) and added with its row weight.
+fn restrict<const D: usize>(fine: &Level<D>, coarse: &Level<D>, rf: &[f64], bc: &mut [f64]) {
     let cl = &coarse.layout;
     let rl = cl.row_len();
+    let (pad, w) = (cl.pad, cl.shape[0]);
     bc.par_chunks_mut(rl)
         .enumerate()
         .with_min_len(min_rows(rl))
         .for_each(|(q, row)| {
             let Some(c) = cl.interior_row(q) else { return };
-            let fbase = fine_row_base(&fine.layout, c);
-            for xi in 0..cl.shape[0] {
-                let i = q * rl + cl.pad + xi;
-                row[cl.pad + xi] = if coarse.mask[i] {
-                    let f0 = (fbase + 2 * xi) as isize;
-                    kids.iter().map(|&(o, w)| w * rf[(f0 + o) as usize]).sum()
-                } else {
-                    0.0
-                };
+            let out = &mut row[pad..pad + w];
+            out.fill(0.0);
+            for (fbase, wr) in restriction_rows(&fine.layout, c) {
+                // Fine nodes 2·xi − 1 ..= 2·xi + 1 of this row for every coarse xi.
+                let f = &rf[fbase - 1..fbase + 2 * w];
+                for (xi, o) in out.iter_mut().enumerate() {
+                    let t = &f[2 * xi..2 * xi + 3];
+                    *o += wr * (0.5 * t[0] + t[1] + 0.5 * t[2]);
+                }
+            }
+            let m = &coarse.mask[q * rl + pad..q * rl + pad + w];
+            for (o, &m) in out.iter_mut().zip(m) {
+                *o = if m { *o } else { 0.0 };
             }
         });
 }
 
-/// `x_f += P x_c` on the fine unknowns.
+/// `x_f += P x_c` on the fine unknowns, row by row: the parent coarse rows are
+/// combined with their weights, then interpolated along x.
 fn prolong_add<const D: usize>(fine: &Level<D>, coarse: &Level<D>, xc: &[f64], xf: &mut [f64]) {
     let fl = &fine.layout;
     let rl = fl.row_len();
+    let (pad, w) = (fl.pad, fl.shape[0]);
+    // Coarse nodes 0 ..= w/2 of a row (the last one may be padding, which is zero).
+    let cw = w / 2 + 1;
     xf.par_chunks_mut(rl)
         .enumerate()
         .with_min_len(min_rows(rl))
-        .for_each(|(q, row)| {
-            let Some(c) = fl.interior_row(q) else { return };
-            // Parent rows (axes ≥ 1) with weights.
-            let mut rows = vec![([0isize; D], 1.0)];
-            for k in 1..D {
-                let ck = c[k] as isize;
-                let mut next = Vec::with_capacity(rows.len() * 2);
-                for (p, w) in rows {
-                    if ck % 2 == 0 {
-                        let mut p = p;
-                        p[k] = ck / 2;
-                        next.push((p, w));
-                    } else {
-                        for v in [ck / 2, ck / 2 + 1] {
+        .for_each_init(
+            || vec![0.0; cw],
+            |t, (q, row)| {
+                let Some(c) = fl.interior_row(q) else { return };
+                // Parent rows (axes ≥ 1) with weights.
+                let mut rows = vec![([0isize; D], 1.0)];
+                for k in 1..D {
+                    let ck = c[k] as isize;
+                    let mut next = Vec::with_capacity(rows.len() * 2);
+                    for (p, w) in rows {
+                        if ck % 2 == 0 {
                             let mut p = p;
-                            p[k] = v;
-                            next.push((p, w * 0.5));
+                            p[k] = ck / 2;
+                            next.push((p, w));
+                        } else {
+                            for v in [ck / 2, ck / 2 + 1] {
+                                let mut p = p;
+                                p[k] = v;
+                                next.push((p, w * 0.5));
+                            }
                         }
                     }
+                    rows = next;
                 }
-                rows = next;
-            }
-            let bases: Vec<(usize, f64)> = rows
-                .into_iter()
-                .map(|(p, w)| (coarse.layout.index_signed(p), w))
-                .collect();
-            for xi in 0..fl.shape[0] {
-                let i = q * rl + fl.pad + xi;
-                if !fine.mask[i] {
-                    continue;
+                t.fill(0.0);
+                for (p, wr) in rows {
+                    let b = coarse.layout.index_signed(p);
+                    for (t, &x) in t.iter_mut().zip(&xc[b..b + cw]) {
+                        *t += wr * x;
+                    }
                 }
-                let h = xi / 2;
-                let v: f64 = if xi % 2 == 0 {
-                    bases.iter().map(|&(b, w)| w * xc[b + h]).sum()
-                } else {
-                    bases
-                        .iter()
-                        .map(|&(b, w)| 0.5 * w * (xc[b + h] + xc[b + h + 1]))
-                        .sum()
-                };
-                row[fl.pad + xi] += v;
-            }
-        });
+                let out = &mut row[pad..pad + w];
+                let m = &fine.mask[q * rl + pad..q * rl + pad + w];
+                for (xi, (o, &m)) in out.iter_mut().zip(m).enumerate() {
+                    let h = xi / 2;
+                    let v = if xi % 2 == 0 {
+                        t[h]
+                    } else {
+                        0.5 * (t[h] + t[h + 1])
+                    };
+                    *o += if m { v } else { 0.0 };
+                }
+            },
+        );
 }
 
 /// The nodes whose being unknowns decides a coarse stencil of a constant fine
