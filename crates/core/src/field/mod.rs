@@ -14,6 +14,7 @@ mod streamline;
 use std::sync::Arc;
 use std::time::Instant;
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 pub use params::{Boundary, FieldParams, Pde, SolverKind};
@@ -225,23 +226,30 @@ impl<const D: usize> FieldSolver<D> {
             is_target[i] = true;
         }
         let depth = grid.depth_padded();
-        let mask: Vec<bool> = (0..layout.len)
-            .map(|i| depth[i] >= self.min_depth && dist[i].is_finite() && !is_target[i])
-            .collect();
         let boundary_value = |i: usize| match self.params.boundary {
             Boundary::Distance => dist[i],
             Boundary::Constant => 1.0,
         };
-        // Prescribed values on reachable nodes that are not unknowns.
-        let mut fixed = vec![0.0; layout.len];
-        let mut fixed_nodes = 0;
-        // δ is finite only on reachable interior nodes (never in the padding).
-        for i in 0..layout.len {
-            if dist[i].is_finite() && !mask[i] {
-                fixed[i] = if is_target[i] { 0.0 } else { boundary_value(i) };
-                fixed_nodes += 1;
-            }
-        }
+        // The unknowns, and the prescribed values on reachable nodes that are not
+        // unknowns (δ is finite only on reachable interior nodes, never in the
+        // padding), in one parallel pass.
+        let (mask, fixed): (Vec<bool>, Vec<f64>) = (0..layout.len)
+            .into_par_iter()
+            .map(|i| {
+                let reachable = dist[i].is_finite();
+                let unknown = depth[i] >= self.min_depth && reachable && !is_target[i];
+                let value = match (reachable && !unknown, is_target[i]) {
+                    (true, true) => 0.0,
+                    (true, false) => boundary_value(i),
+                    (false, _) => 0.0,
+                };
+                (unknown, value)
+            })
+            .unzip();
+        let fixed_nodes = (0..layout.len)
+            .into_par_iter()
+            .filter(|&i| dist[i].is_finite() && !mask[i])
+            .count();
         // Initial guess: δ (or the constant), or the previous φ moved by the change of
         // the boundary values where the previous field had one.
         let x0 = |i: usize| match warm {
@@ -254,20 +262,19 @@ impl<const D: usize> FieldSolver<D> {
             _ => boundary_value(i),
         };
         let solved = self.solve_masked(mask, &fixed, x0, tol)?;
-        let phi: Vec<f64> = (0..layout.len)
-            .map(|i| {
-                if dist[i].is_finite() {
-                    solved.phi[i]
-                } else {
-                    f64::NAN
-                }
-            })
-            .collect();
+        // φ where reachable, NaN elsewhere.
+        let mut phi = solved.phi;
+        phi.par_iter_mut().zip(&dist).for_each(|(p, d)| {
+            if !d.is_finite() {
+                *p = f64::NAN;
+            }
+        });
         let t2 = Instant::now();
         let guard = self.params.geodesic_guard_deg.map(f64::to_radians);
         let direction = gradient::directions(layout, &phi, &dist, &is_target, guard);
         let t3 = Instant::now();
-        let unreachable_nodes = grid.free_nodes() - dist.iter().filter(|d| d.is_finite()).count();
+        let unreachable_nodes =
+            grid.free_nodes() - dist.par_iter().filter(|d| d.is_finite()).count();
         let stats = FieldStats {
             nodes: grid.nodes(),
             free_nodes: grid.free_nodes(),
@@ -334,17 +341,19 @@ impl<const D: usize> FieldSolver<D> {
         &self,
         mask: Vec<bool>,
         fixed: &[f64],
-        x0: impl Fn(usize) -> f64,
+        x0: impl Fn(usize) -> f64 + Sync,
         tol: f64,
     ) -> Result<Solved, CoreError> {
         let layout = self.grid.layout();
         let fine = Level::constant(layout.clone(), mask, &self.stencil);
         let mut b = vec![0.0; layout.len];
         fine.apply(fixed, None, &mut b);
-        b.iter_mut().for_each(|v| *v = -*v);
-        let mut x: Vec<f64> = (0..layout.len)
+        b.par_iter_mut().for_each(|v| *v = -*v);
+        let x: Vec<f64> = (0..layout.len)
+            .into_par_iter()
             .map(|i| if fine.mask[i] { x0(i) } else { 0.0 })
             .collect();
+        let mut x = x;
         let (iterations, solver, levels, converged, residual) = match &self.hierarchy {
             Some(h) => {
                 // `pcg` reports the true residual of `x`.
@@ -376,8 +385,11 @@ impl<const D: usize> FieldSolver<D> {
                 (0, "direct", 1, true, residual)
             }
         };
-        let phi = (0..layout.len)
-            .map(|i| if fine.mask[i] { x[i] } else { fixed[i] })
+        let phi = x
+            .par_iter()
+            .zip(&fine.mask)
+            .zip(fixed)
+            .map(|((&x, &m), &f)| if m { x } else { f })
             .collect();
         Ok(Solved {
             phi,

@@ -57,12 +57,12 @@ impl<const D: usize> Level<D> {
     pub(crate) fn constant(layout: Layout<D>, mask: Vec<bool>, stencil: &Stencil<D>) -> Self {
         let c0 = stencil.centre();
         let dinv = mask
-            .iter()
+            .par_iter()
             .map(|&m| if m { 1.0 / c0 } else { 0.0 })
             .collect();
         let lmax = stencil.coefs.iter().map(|c| c.abs()).sum::<f64>() / c0;
         Self {
-            unknowns: mask.iter().filter(|&&m| m).count(),
+            unknowns: mask.par_iter().filter(|&&m| m).count(),
             active: active_rows(&layout, &mask),
             offsets: stencil.offsets.iter().map(|&o| layout.offset(o)).collect(),
             coords: stencil.offsets.clone(),
@@ -298,6 +298,7 @@ pub(crate) fn min_rows(row_len: usize) -> usize {
 pub(crate) fn active_rows<const D: usize>(layout: &Layout<D>, mask: &[bool]) -> Vec<bool> {
     let rl = layout.row_len();
     (0..layout.len / rl)
+        .into_par_iter()
         .map(|q| layout.interior_row(q).is_some() && mask[q * rl..(q + 1) * rl].iter().any(|&m| m))
         .collect()
 }
