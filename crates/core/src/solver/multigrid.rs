@@ -43,9 +43,9 @@ pub(crate) struct Hierarchy<const D: usize> {
     coarse: Vec<Level<D>>,
     bottom: DirectSolver,
     smoothing: Smoothing,
-    /// The work vectors of the last solve, kept for the next one (a re-solve for a
-    /// moved target then touches no fresh memory); a solve that finds them taken by
-    /// another thread makes its own.
+    /// The work vectors of the last solve, kept for the next one (the iterations of
+    /// a re-solve for a moved target then allocate nothing); a solve that finds them
+    /// taken by another thread makes its own.
     spare: std::sync::Mutex<Option<Work>>,
 }
 
