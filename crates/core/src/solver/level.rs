@@ -216,33 +216,29 @@ impl<const D: usize> Level<D> {
             std::mem::swap(x, &mut s.r);
             return;
         }
+        // The first term: d = D⁻¹ r / θ and x += d (x = d from zero), in one pass.
         if zero {
-            zip2(&mut s.d, b, &self.dinv, |d, b, di| *d = b * di * inv_theta);
-            if degree > 1 {
-                s.r.copy_from_slice(b);
-            }
+            zip4(x, &mut s.d, &mut s.r, b, &self.dinv, |x, d, r, b, di| {
+                *d = b * di * inv_theta;
+                *r = b;
+                *x = *d;
+            });
         } else {
             self.apply(x, Some(b), &mut s.r);
-            zip2(&mut s.d, &s.r, &self.dinv, |d, r, di| {
-                *d = r * di * inv_theta
+            zip3(x, &mut s.d, &s.r, &self.dinv, |x, d, r, di| {
+                *d = r * di * inv_theta;
+                *x += *d;
             });
         }
-        for step in 0..degree {
-            if zero && step == 0 {
-                x.copy_from_slice(&s.d);
-            } else {
-                zip1(x, &s.d, |x, d| *x += d);
-            }
-            if step + 1 == degree {
-                break;
-            }
+        // Each further term: r -= A d; d = c1 d + c2 D⁻¹ r; x += d, in one pass.
+        for _ in 1..degree {
             self.apply(&s.d, None, &mut s.ad);
             let rho_new = 1.0 / (2.0 * sigma - rho);
             let (c1, c2) = (rho_new * rho, 2.0 * rho_new / delta);
-            // r -= A d; d = c1 d + c2 D⁻¹ r
-            zip3(&mut s.r, &mut s.d, &s.ad, &self.dinv, |r, d, ad, di| {
+            zip4(x, &mut s.r, &mut s.d, &s.ad, &self.dinv, |x, r, d, ad, di| {
                 *r -= ad;
                 *d = c1 * *d + c2 * *r * di;
+                *x += *d;
             });
             rho = rho_new;
         }
@@ -525,6 +521,33 @@ pub(crate) fn zip3(
         .for_each(|(((a, b), c), d)| {
             for (((a, b), &c), &d) in a.iter_mut().zip(b.iter_mut()).zip(c).zip(d) {
                 f(a, b, c, d);
+            }
+        });
+}
+
+/// Parallel element-wise `f(a, b, c, d, e)`.
+pub(crate) fn zip4(
+    a: &mut [f64],
+    b: &mut [f64],
+    c: &mut [f64],
+    d: &[f64],
+    e: &[f64],
+    f: impl Fn(&mut f64, &mut f64, &mut f64, f64, f64) + Sync,
+) {
+    a.par_chunks_mut(CHUNK)
+        .zip(b.par_chunks_mut(CHUNK))
+        .zip(c.par_chunks_mut(CHUNK))
+        .zip(d.par_chunks(CHUNK))
+        .zip(e.par_chunks(CHUNK))
+        .for_each(|((((a, b), c), d), e)| {
+            for ((((a, b), c), &d), &e) in a
+                .iter_mut()
+                .zip(b.iter_mut())
+                .zip(c.iter_mut())
+                .zip(d)
+                .zip(e)
+            {
+                f(a, b, c, d, e);
             }
         });
 }
