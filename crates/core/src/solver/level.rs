@@ -235,11 +235,18 @@ impl<const D: usize> Level<D> {
             self.apply(&s.d, None, &mut s.ad);
             let rho_new = 1.0 / (2.0 * sigma - rho);
             let (c1, c2) = (rho_new * rho, 2.0 * rho_new / delta);
-            zip4(x, &mut s.r, &mut s.d, &s.ad, &self.dinv, |x, r, d, ad, di| {
-                *r -= ad;
-                *d = c1 * *d + c2 * *r * di;
-                *x += *d;
-            });
+            zip4(
+                x,
+                &mut s.r,
+                &mut s.d,
+                &s.ad,
+                &self.dinv,
+                |x, r, d, ad, di| {
+                    *r -= ad;
+                    *d = c1 * *d + c2 * *r * di;
+                    *x += *d;
+                },
+            );
             rho = rho_new;
         }
     }
