@@ -122,9 +122,9 @@ impl<const D: usize> Level<D> {
 
     /// Row by row: `y = A x` and then `finish` on each active row (rows without
     /// unknowns are cleared; the padding columns are never written); returns
-    /// `row_value(x row, y row)` of every row (0 for inactive ones), in row order. The constant stencil is summed in one pass per
-    /// row (its entries unrolled); stored coefficients one entry at a time, each a
-    /// contiguous multiply-add over the row, which the compiler vectorises.
+    /// `row_value(x row, y row)` of every row (0 for inactive ones), in row order.
+    /// Each stencil entry is a contiguous multiply-add over the row, which the
+    /// compiler vectorises; the row stays in the first-level cache until finished.
     fn rows(
         &self,
         x: &[f64],
