@@ -137,8 +137,11 @@ impl<const D: usize> FieldSolver<D> {
                     .iter()
                     .map(|&d| d >= min_depth)
                     .collect();
-                let fine = Level::constant(grid.layout().clone(), mask, &stencil);
-                Hierarchy::build(&fine, smoothing)?
+                // On a worker thread of the pool, as in `solve`.
+                rayon::scope(|_| {
+                    let fine = Level::constant(grid.layout().clone(), mask, &stencil);
+                    Hierarchy::build(&fine, smoothing)
+                })?
             }
         };
         Ok(Self {

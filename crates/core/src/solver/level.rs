@@ -33,6 +33,9 @@ pub(crate) struct Stored {
     /// For every entry `e` of the full stencil: the stored entry and the shift of the
     /// node it is read at (`coef(i, e) = coefs[k * len + i + shift]`).
     pub lookup: Vec<(usize, isize)>,
+    /// Per padded node, the class of its stencil row: nodes of one class have the
+    /// same coefficients, bit for bit (`u32::MAX` away from the unknowns).
+    pub classes: Vec<u32>,
 }
 
 /// A symmetric positive definite operator on the unknowns `mask` of `layout`. Every
@@ -254,19 +257,23 @@ impl<const D: usize> Level<D> {
     /// Estimate λ_max(D⁻¹A) by power iteration, times a safety factor, capped by the
     /// Gershgorin bound.
     pub(crate) fn estimate_lmax(&mut self, iterations: usize) {
-        let mut gersh: f64 = 0.0;
         if matches!(self.coefs, Coefs::Const(_)) {
             return;
         }
-        for i in 0..self.mask.len() {
-            if self.mask[i] {
-                let row: f64 = (0..self.offsets.len()).map(|e| self.coef(i, e).abs()).sum();
-                gersh = gersh.max(row * self.dinv[i]);
-            }
-        }
-        let mut v: Vec<f64> = (0..self.mask.len())
+        let this = &*self;
+        // The largest is the same in any order, so with any thread count.
+        let gersh = (0..this.mask.len())
+            .into_par_iter()
+            .filter(|&i| this.mask[i])
             .map(|i| {
-                if self.mask[i] {
+                let row: f64 = (0..this.offsets.len()).map(|e| this.coef(i, e).abs()).sum();
+                row * this.dinv[i]
+            })
+            .reduce(|| 0.0, f64::max);
+        let mut v: Vec<f64> = (0..this.mask.len())
+            .into_par_iter()
+            .map(|i| {
+                if this.mask[i] {
                     // Deterministic pseudo-random start with all signs.
                     let h = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 40;
                     h as f64 / (1u64 << 24) as f64 - 0.5
@@ -277,14 +284,16 @@ impl<const D: usize> Level<D> {
             .collect();
         let mut av = vec![0.0; v.len()];
         let mut est = gersh;
+        // ‖v‖² of the next iteration is ‖D⁻¹A v‖² of this one.
+        let mut norm2 = dot(&v, &v);
         for _ in 0..iterations {
-            let n = dot(&v, &v).sqrt();
+            let n = norm2.sqrt();
             if n == 0.0 {
                 break;
             }
             self.apply(&v, None, &mut av);
-            zip1(&mut av, &self.dinv, |a, d| *a *= d);
-            est = dot(&av, &av).sqrt() / n;
+            norm2 = scale_dot(&mut av, &self.dinv);
+            est = norm2.sqrt() / n;
             std::mem::swap(&mut v, &mut av);
         }
         self.lmax = (est * 1.15).min(gersh).max(f64::MIN_POSITIVE);
@@ -492,6 +501,20 @@ fn lanes_dot(x: &[f64], y: &[f64]) -> f64 {
         }
     }
     lanes_total(acc) + tail
+}
+
+/// `a *= d` element-wise, returning the new `aᵀa`: one pass, summed as [`dot`]
+/// sums (the same value, bit for bit).
+fn scale_dot(a: &mut [f64], d: &[f64]) -> f64 {
+    a.par_chunks_mut(CHUNK)
+        .zip(d.par_chunks(CHUNK))
+        .map(|(a, d)| {
+            a.iter_mut().zip(d).for_each(|(a, &d)| *a *= d);
+            lanes_dot(a, a)
+        })
+        .collect::<Vec<f64>>()
+        .iter()
+        .sum()
 }
 
 /// Parallel element-wise `f(a, b)`.

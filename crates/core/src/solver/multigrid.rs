@@ -18,6 +18,7 @@
 //! few CG iterations.
 
 use rayon::prelude::*;
+use rustc_hash::FxHashMap;
 
 use super::direct::DirectSolver;
 use super::level::{Coefs, Level, Scratch, Stored, active_rows, cg_update, dot, min_rows, zip1};
@@ -416,37 +417,148 @@ fn prolong_add<const D: usize>(fine: &Level<D>, coarse: &Level<D>, xc: &[f64], x
         );
 }
 
-/// The nodes whose being unknowns decides a coarse stencil of a constant fine
-/// stencil of radius `rf`: the fine nodes within `rf + 1` of the child `2I` and the
-/// coarse nodes of the coarse stencil, as linear offsets, one bit each of a key.
+/// What decides the coarse stencil of a node (see [`Neighbourhood`]): which nearby
+/// fine and coarse nodes are unknowns (`u128`, a bit each) or, on a fine level of
+/// stored stencils, which coarse nodes are and the class of each nearby fine node's
+/// stencil row ([`Stored::classes`]; `N` of them).
+type ClassKey<const N: usize> = (u128, [u32; N]);
+
+/// The nodes that decide a coarse stencil from a fine stencil of radius `rf`: the
+/// fine nodes within `rf + 1` of the child `2I` (the children and every node their
+/// stencils reach; a stored stencil's lower half is read from those nodes) and the
+/// coarse nodes of the coarse stencil. Both are boxes, kept as the linear offset of
+/// the first node of each of their rows along x.
 struct Neighbourhood {
-    fine: Vec<isize>,
-    coarse: Vec<isize>,
+    fine_rows: Vec<isize>,
+    fine_side: usize,
+    coarse_rows: Vec<isize>,
+    coarse_side: usize,
+    /// Whether the fine stencils are stored per node (then the key names the class of
+    /// every fine node; else only which are unknowns).
+    classes: bool,
 }
 
 impl Neighbourhood {
-    /// `None` when the pattern has more than 128 nodes.
-    fn new<const D: usize>(fine: &Level<D>, coarse_offsets: &[isize], rf: isize) -> Option<Self> {
-        let fine_offsets: Vec<isize> = box_offsets::<D>(rf + 1)
-            .into_iter()
-            .map(|o| fine.layout.offset(o))
-            .collect();
-        (fine_offsets.len() + coarse_offsets.len() <= 128).then(|| Self {
-            fine: fine_offsets,
-            coarse: coarse_offsets.to_vec(),
+    /// `None` when the pattern does not fit a key; `rc` is the radius of
+    /// the coarse stencil.
+    fn new<const D: usize>(fine: &Level<D>, cl: &Layout<D>, rf: isize, rc: isize) -> Option<Self> {
+        let rows = |layout: &Layout<D>, r: isize| -> (Vec<isize>, usize) {
+            let side = (2 * r + 1) as usize;
+            let rows = box_offsets::<D>(r)
+                .chunks(side)
+                .map(|row| layout.offset(row[0]))
+                .collect();
+            (rows, side)
+        };
+        let (fine_rows, fine_side) = rows(&fine.layout, rf + 1);
+        let (coarse_rows, coarse_side) = rows(cl, rc);
+        let (nf, nc) = (fine_rows.len() * fine_side, coarse_rows.len() * coarse_side);
+        let classes = matches!(fine.coefs, Coefs::Stored(_));
+        // The stored case names the classes of planar boxes of radius 2 or 3.
+        let fits = fine_side <= 8
+            && coarse_side <= 8
+            && if classes {
+                matches!(nf, 25 | 49) && nc <= 128
+            } else {
+                nf + nc <= 128
+            };
+        fits.then_some(Self {
+            fine_rows,
+            fine_side,
+            coarse_rows,
+            coarse_side,
+            classes,
         })
     }
 
-    /// The pattern of unknowns around coarse node `ci` whose child `2I` is `f0`.
-    fn key(&self, fine_mask: &[bool], coarse_mask: &[bool], ci: usize, f0: isize) -> u128 {
-        let fine = self.fine.iter().map(|&o| fine_mask[(f0 + o) as usize]);
-        let coarse = self
-            .coarse
+    /// Which nearby nodes of coarse node `ci` (whose child `2I` is `f0`) are
+    /// unknowns: the fine ones (unless the key names classes), then the coarse ones.
+    fn unknowns<const D: usize>(
+        &self,
+        fine: &Level<D>,
+        coarse_mask: &[bool],
+        ci: usize,
+        f0: isize,
+    ) -> u128 {
+        let mut key = 0u128;
+        let mut bit = 0;
+        let mut add = |mask: &[bool], start: isize, side: usize| {
+            key |= u128::from(pack(mask, start as usize, side)) << bit;
+            bit += side;
+        };
+        if !self.classes {
+            for &o in &self.fine_rows {
+                add(&fine.mask, f0 + o, self.fine_side);
+            }
+        }
+        for &o in &self.coarse_rows {
+            add(coarse_mask, ci as isize + o, self.coarse_side);
+        }
+        key
+    }
+
+    /// The pattern of coarse node `ci` over a fine level of stored stencils, whose
+    /// box holds `N` fine nodes.
+    fn class_key<const D: usize, const N: usize>(
+        &self,
+        fine: &Level<D>,
+        coarse_mask: &[bool],
+        ci: usize,
+        f0: isize,
+    ) -> ClassKey<N> {
+        let mut classes = [0; N];
+        let Coefs::Stored(stored) = &fine.coefs else {
+            unreachable!("class keys are made over stored stencils only");
+        };
+        let side = self.fine_side;
+        for (out, &o) in classes.chunks_mut(side).zip(&self.fine_rows) {
+            let start = (f0 + o) as usize;
+            out.copy_from_slice(&stored.classes[start..start + side]);
+        }
+        (self.unknowns(fine, coarse_mask, ci, f0), classes)
+    }
+}
+
+/// The flags `mask[start..start + n]` (n ≤ 8) as the low bits of a byte.
+#[inline]
+fn pack(mask: &[bool], start: usize, n: usize) -> u8 {
+    debug_assert!(n <= 8);
+    match mask.get(start..start + 8) {
+        Some(window) => {
+            // Eight flags as the bytes of a word (0 or 1 each), the ones past `n`
+            // cleared; the product gathers byte j's low bit into bit 56 + j.
+            let bytes: [u8; 8] = bytemuck::cast_slice::<bool, u8>(window)
+                .try_into()
+                .expect("eight flags");
+            let keep = u64::MAX >> (8 * (8 - n));
+            let word = u64::from_le_bytes(bytes) & keep;
+            (word.wrapping_mul(0x0102_0408_1020_4080) >> 56) as u8
+        }
+        None => mask[start..start + n]
             .iter()
-            .map(|&o| coarse_mask[(ci as isize + o) as usize]);
-        fine.chain(coarse)
             .enumerate()
-            .fold(0, |key, (b, m)| key | (u128::from(m) << b))
+            .fold(0, |b, (j, &m)| b | (u8::from(m) << j)),
+    }
+}
+
+/// The coarse stencils of a level, node-major: per stencil class (`table`, with
+/// `class` per node, `u32::MAX` away from the unknowns), or per node.
+enum CoarseRows {
+    Classes { table: Vec<f64>, class: Vec<u32> },
+    Nodes(Vec<f64>),
+}
+
+impl CoarseRows {
+    /// Entry `e` of node `i`'s stencil of `kc` entries (0 away from the unknowns).
+    #[inline]
+    fn get(&self, i: usize, e: usize, kc: usize) -> f64 {
+        match self {
+            Self::Classes { table, class } => match class[i] {
+                u32::MAX => 0.0,
+                c => table[c as usize * kc + e],
+            },
+            Self::Nodes(coefs) => coefs[i * kc + e],
+        }
     }
 }
 
@@ -455,18 +567,30 @@ pub(crate) fn galerkin<const D: usize>(fine: &Level<D>) -> Level<D> {
     galerkin_by(fine, true)
 }
 
-/// [`galerkin`], computing each stencil pattern of a constant fine stencil once when
+/// The coarse unknowns under `fine` in the coarse layout `cl`: node `I` where the
+/// fine node `2I` is an unknown.
+fn coarse_mask<const D: usize>(fine: &Level<D>, cl: &Layout<D>) -> Vec<bool> {
+    let fl = &fine.layout;
+    let rl = cl.row_len();
+    let mut mask = vec![false; cl.len];
+    mask.par_chunks_mut(rl).enumerate().for_each(|(q, row)| {
+        if let Some(c) = cl.interior_row(q) {
+            let base = fine_row_base(fl, c);
+            for (xi, m) in row[cl.pad..cl.pad + cl.shape[0]].iter_mut().enumerate() {
+                *m = fine.mask[base + 2 * xi];
+            }
+        }
+    });
+    mask
+}
+
+/// [`galerkin`], computing the stencil of each pattern ([`ClassKey`]) once when
 /// `patterns` (else node by node; the result is the same, bit for bit).
 fn galerkin_by<const D: usize>(fine: &Level<D>, patterns: bool) -> Level<D> {
     let fl = &fine.layout;
     let shape = fl.shape.map(|n| n.div_ceil(2));
     let cl = Layout::new(shape, fl.pad);
-    let mut mask = vec![false; cl.len];
-    for i in cl.interior().collect::<Vec<_>>() {
-        let c = cl.coords(i);
-        let f = fl.index_signed(c.map(|v| 2 * v));
-        mask[i] = fine.mask[f];
-    }
+    let mask = coarse_mask(fine, &cl);
     let rf = fine
         .coords
         .iter()
@@ -514,10 +638,6 @@ fn galerkin_by<const D: usize>(fine: &Level<D>, patterns: bool) -> Level<D> {
             starts.push(pairs.len());
         }
     }
-    let constant = match &fine.coefs {
-        Coefs::Const(c) => Some(c.as_slice()),
-        Coefs::Stored(_) => None,
-    };
     // The coarse stencil of the unknown `ci`, whose child `2I` is fine node `f0`,
     // into `acc` (zeroed).
     let stencil_of = |ci: usize, f0: isize, acc: &mut [f64]| {
@@ -530,7 +650,7 @@ fn galerkin_by<const D: usize>(fine: &Level<D>, patterns: bool) -> Level<D> {
                 if !fine.mask[(i as isize + off) as usize] {
                     continue;
                 }
-                let a = constant.map_or_else(|| fine.coef(i, e), |c| c[e]);
+                let a = fine.coef(i, e);
                 if a == 0.0 {
                     continue;
                 }
@@ -559,75 +679,141 @@ fn galerkin_by<const D: usize>(fine: &Level<D>, patterns: bool) -> Level<D> {
             mask[ci].then_some((ci, f0))
         })
     };
-    let mut coefs = vec![0.0; cl.len * kc];
     let hood = patterns
-        .then(|| Neighbourhood::new(fine, &coffsets, rf))
+        .then(|| Neighbourhood::new(fine, &cl, rf, rc))
         .flatten();
-    match (constant, hood) {
-        (Some(_), Some(hood)) => {
-            // A constant fine stencil: the coarse stencil depends only on which nearby
-            // fine and coarse nodes are unknowns, and a map has few such patterns, so
-            // each is computed once (at its first node, so the result is the same).
-            let keys: Vec<Vec<(usize, u128)>> = (0..cl.len / rl)
-                .into_par_iter()
-                .map(|q| {
-                    unknowns_of_row(q)
-                        .map(|(ci, f0)| (ci, hood.key(&fine.mask, &mask, ci, f0)))
-                        .collect()
-                })
-                .collect();
-            let mut first: std::collections::HashMap<u128, usize> = Default::default();
-            let mut patterns: Vec<(usize, isize)> = Vec::new();
-            let mut id = vec![u32::MAX; cl.len];
-            for (q, row) in keys.iter().enumerate() {
-                for (k, &(ci, key)) in row.iter().enumerate() {
-                    let next = patterns.len();
-                    let p = *first.entry(key).or_insert(next);
-                    if p == next {
-                        let f0 = unknowns_of_row(q).nth(k).expect("the same row").1;
-                        patterns.push((ci, f0));
-                    }
-                    id[ci] = p as u32;
-                }
-            }
-            let mut table = vec![0.0; patterns.len() * kc];
-            table
-                .par_chunks_mut(kc)
-                .zip(&patterns)
-                .for_each(|(acc, &(ci, f0))| stencil_of(ci, f0, acc));
-            coefs
-                .par_chunks_mut(kc)
-                .zip(id.par_iter())
-                .filter(|(_, p)| **p != u32::MAX)
-                .for_each(|(acc, &p)| {
-                    acc.copy_from_slice(&table[p as usize * kc..][..kc]);
-                });
+    // A coarse stencil depends only on its pattern, and a map has few patterns, so
+    // each is computed once (at its first node in row order, so the result is the
+    // same as node by node).
+    let by_patterns = |(class, first): (Vec<u32>, Vec<(usize, isize)>)| {
+        let mut table = vec![0.0; first.len() * kc];
+        table
+            .par_chunks_mut(kc)
+            .zip(&first)
+            .for_each(|(acc, &(ci, f0))| stencil_of(ci, f0, acc));
+        CoarseRows::Classes { table, class }
+    };
+    let nodes_of = |q| unknowns_of_row(q);
+    let rows = match hood {
+        Some(h) if !h.classes => by_patterns(classify(&cl, &mask, |q| {
+            nodes_of(q).map(|(ci, f0)| (ci, f0, h.unknowns(fine, &mask, ci, f0)))
+        })),
+        Some(h) if h.fine_rows.len() * h.fine_side == 25 => {
+            by_patterns(classify(&cl, &mask, |q| {
+                nodes_of(q).map(|(ci, f0)| (ci, f0, h.class_key::<D, 25>(fine, &mask, ci, f0)))
+            }))
         }
-        _ => coefs
-            .par_chunks_mut(rl * kc)
-            .enumerate()
-            .for_each(|(q, rowc)| {
-                for (ci, f0) in unknowns_of_row(q) {
-                    let x = ci - q * rl;
-                    stencil_of(ci, f0, &mut rowc[x * kc..(x + 1) * kc]);
-                }
-            }),
-    }
+        Some(h) => by_patterns(classify(&cl, &mask, |q| {
+            nodes_of(q).map(|(ci, f0)| (ci, f0, h.class_key::<D, 49>(fine, &mask, ci, f0)))
+        })),
+        None => {
+            let mut coefs = vec![0.0; cl.len * kc];
+            coefs
+                .par_chunks_mut(rl * kc)
+                .enumerate()
+                .for_each(|(q, rowc)| {
+                    for (ci, f0) in unknowns_of_row(q) {
+                        let x = ci - q * rl;
+                        stencil_of(ci, f0, &mut rowc[x * kc..(x + 1) * kc]);
+                    }
+                });
+            CoarseRows::Nodes(coefs)
+        }
+    };
+    stored_level(cl, mask, ccoords, coffsets, &rows)
+}
+
+/// Number each coarse unknown's pattern (`keys(q)`: the unknowns of padded row `q`
+/// with their child `2I` and pattern) in order of first appearance, row by row:
+/// the class of every node (`u32::MAX` away from the unknowns) and the first node
+/// `(ci, f0)` of each class.
+fn classify<const D: usize, K, I>(
+    cl: &Layout<D>,
+    mask: &[bool],
+    keys: impl Fn(usize) -> I + Sync,
+) -> (Vec<u32>, Vec<(usize, isize)>)
+where
+    K: Copy + Eq + std::hash::Hash + Send,
+    I: Iterator<Item = (usize, isize, K)>,
+{
+    let rl = cl.row_len();
+    // Per row, in parallel: its distinct patterns in order of first appearance (with
+    // their first node) and each unknown's number among them.
+    let mut class = vec![u32::MAX; mask.len()];
+    let distinct: Vec<Vec<(K, usize, isize)>> = class
+        .par_chunks_mut(rl)
+        .enumerate()
+        .map(|(q, row)| {
+            let mut distinct = Vec::new();
+            let mut seen: FxHashMap<K, u32> = FxHashMap::default();
+            let mut last: Option<(K, u32)> = None;
+            for (ci, f0, key) in keys(q) {
+                let k = match last {
+                    Some((l, k)) if l == key => k,
+                    _ => *seen.entry(key).or_insert_with(|| {
+                        distinct.push((key, ci, f0));
+                        (distinct.len() - 1) as u32
+                    }),
+                };
+                last = Some((key, k));
+                row[ci - q * rl] = k;
+            }
+            distinct
+        })
+        .collect();
+    // In row order: the global number of each row's patterns.
+    let mut global: FxHashMap<K, u32> = FxHashMap::default();
+    let mut first = Vec::new();
+    let numbers: Vec<Vec<u32>> = distinct
+        .iter()
+        .map(|row| {
+            row.iter()
+                .map(|&(key, ci, f0)| {
+                    *global.entry(key).or_insert_with(|| {
+                        first.push((ci, f0));
+                        (first.len() - 1) as u32
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    class
+        .par_chunks_mut(rl)
+        .zip(&numbers)
+        .for_each(|(row, numbers)| {
+            for c in row.iter_mut().filter(|c| **c != u32::MAX) {
+                *c = numbers[*c as usize];
+            }
+        });
+    (class, first)
+}
+
+/// The coarse level with stencils `rows` (of the offsets `ccoords`) on the unknowns
+/// `mask`, stored by halves in single precision.
+fn stored_level<const D: usize>(
+    cl: Layout<D>,
+    mask: Vec<bool>,
+    ccoords: Vec<[isize; D]>,
+    coffsets: Vec<isize>,
+    rows: &CoarseRows,
+) -> Level<D> {
+    let kc = ccoords.len();
     let centre = ccoords
         .iter()
         .position(|o| o.iter().all(|&c| c == 0))
         .expect("centre");
     let dinv: Vec<f64> = (0..cl.len)
+        .into_par_iter()
         .map(|i| {
             if mask[i] {
-                1.0 / coefs[i * kc + centre]
+                1.0 / rows.get(i, centre, kc)
             } else {
                 0.0
             }
         })
         .collect();
-    // Node-major (built per row) to entry-major (applied per entry), the centre and
-    // the entries of positive offset only (the operator is symmetric).
+    // Entry-major (applied per entry), the centre and the entries of positive offset
+    // only (the operator is symmetric).
     let mut half: Vec<usize> = vec![centre];
     half.extend((0..kc).filter(|&e| coffsets[e] > 0));
     let lookup: Vec<(usize, isize)> = (0..kc)
@@ -645,19 +831,35 @@ fn galerkin_by<const D: usize>(fine: &Level<D>, patterns: bool) -> Level<D> {
     by_entry
         .par_chunks_mut(len)
         .zip(&half)
-        .for_each(|(out, &e)| {
-            for (i, v) in out.iter_mut().enumerate() {
-                *v = coefs[i * kc + e] as f32;
+        .for_each(|(out, &e)| match rows {
+            CoarseRows::Classes { table, class } => {
+                for (v, &c) in out.iter_mut().zip(class) {
+                    if c != u32::MAX {
+                        *v = table[c as usize * kc + e] as f32;
+                    }
+                }
+            }
+            CoarseRows::Nodes(coefs) => {
+                for (v, row) in out.iter_mut().zip(coefs.chunks_exact(kc)) {
+                    *v = row[e] as f32;
+                }
             }
         });
-    drop(coefs);
+    // Nodes of one class have the same stencil; without classes, each its own.
+    let classes = match rows {
+        CoarseRows::Classes { class, .. } => class.clone(),
+        CoarseRows::Nodes(_) => (0..len)
+            .map(|i| if mask[i] { i as u32 } else { u32::MAX })
+            .collect(),
+    };
     let stored = Stored {
         offsets: half.iter().map(|&e| coffsets[e]).collect(),
         coefs: by_entry,
         lookup,
+        classes,
     };
     Level {
-        unknowns: mask.iter().filter(|&&m| m).count(),
+        unknowns: mask.par_iter().filter(|&&m| m).count(),
         active: active_rows(&cl, &mask),
         layout: cl,
         mask,
@@ -674,39 +876,82 @@ mod tests {
     use super::*;
     use crate::solver::stencil::Stencil;
 
+    /// Packing flags by the word product gives the bits of a plain loop, for every
+    /// width and start (also the last ones, which cannot read a whole word).
+    #[test]
+    fn packed_flags_are_the_flags() {
+        let mask: Vec<bool> = (0u64..300)
+            .map(|i| (i.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 61) % 3 == 0)
+            .collect();
+        for n in 1..=8 {
+            for start in 0..=mask.len() - n {
+                let plain = (0..n).fold(0u8, |b, j| b | (u8::from(mask[start + j]) << j));
+                assert_eq!(pack(&mask, start, n), plain, "start {start}, width {n}");
+            }
+        }
+    }
+
     /// Coarse levels made pattern by pattern equal those made node by node, for both
     /// operators, on a mask with round obstacles, a thin wall and a ragged edge.
     #[test]
     fn stencil_patterns_give_the_node_by_node_coarse_levels() {
-        let (w, h) = (61, 47);
+        let (w, h) = (181, 141);
         let layout = Layout::new([w, h], 3);
         let mut mask = vec![false; layout.len];
         for y in 0..h {
             for x in 0..w {
                 let (fx, fy) = (x as f64, y as f64);
-                let obstacle = (fx - 20.0).hypot(fy - 15.0) < 7.5
-                    || (fx - 44.0).hypot(fy - 31.0) < 4.2
-                    || (x == 33 && y > 5 && y < 40)
-                    || (x + 2 * y) % 23 == 0 && x > 50;
+                let obstacle = (fx - 60.0).hypot(fy - 45.0) < 22.5
+                    || (fx - 132.0).hypot(fy - 93.0) < 12.6
+                    || (fx - 40.0).hypot(fy - 110.0) < 5.3
+                    || (x == 99 && y > 15 && y < 120)
+                    || (x + 2 * y) % 23 == 0 && x > 150;
                 mask[layout.index([x, y])] = !obstacle && x > 1 && y > 1 && x < w - 2;
             }
         }
         for stencil in [Stencil::laplacian(), Stencil::biharmonic()] {
-            let fine = Level::constant(layout.clone(), mask.clone(), &stencil);
-            let (a, b) = (galerkin_by(&fine, true), galerkin_by(&fine, false));
-            let (Coefs::Stored(sa), Coefs::Stored(sb)) = (&a.coefs, &b.coefs) else {
-                panic!("coarse levels store their coefficients");
-            };
-            assert!(sa.coefs.iter().any(|&c| c != 0.0));
-            assert_eq!(sa.coefs, sb.coefs);
-            assert_eq!(a.dinv, b.dinv);
-            assert_eq!(a.mask, b.mask);
-            // A second level from stored coefficients takes the node-by-node path.
-            let (c, d) = (galerkin_by(&a, true), galerkin_by(&b, false));
-            let (Coefs::Stored(sc), Coefs::Stored(sd)) = (&c.coefs, &d.coefs) else {
-                panic!("coarse levels store their coefficients");
-            };
-            assert_eq!(sc.coefs, sd.coefs);
+            let mut a = Level::constant(layout.clone(), mask.clone(), &stencil);
+            let mut b = a.clone();
+            // Three coarse levels: the first from the constant stencil, the others
+            // from stored stencils (patterns that name the fine nodes' classes).
+            for depth in 1..=3 {
+                (a, b) = (galerkin_by(&a, true), galerkin_by(&b, false));
+                let (Coefs::Stored(sa), Coefs::Stored(sb)) = (&a.coefs, &b.coefs) else {
+                    panic!("coarse levels store their coefficients");
+                };
+                assert!(sa.coefs.iter().any(|&c| c != 0.0));
+                assert_eq!(sa.coefs, sb.coefs, "level {depth}");
+                assert_eq!(a.dinv, b.dinv, "level {depth}");
+                assert_eq!(a.mask, b.mask, "level {depth}");
+                // The patterns repeat: far fewer classes than unknowns (on the
+                // levels large enough to have open space).
+                let classes: std::collections::HashSet<u32> = sa
+                    .classes
+                    .iter()
+                    .copied()
+                    .filter(|&c| c != u32::MAX)
+                    .collect();
+                assert!(
+                    depth > 2 || classes.len() * 2 < a.unknowns,
+                    "level {depth}: {} classes for {} unknowns",
+                    classes.len(),
+                    a.unknowns
+                );
+                // Nodes of one class have the same stored stencil.
+                let entries = sa.offsets.len();
+                let mut row_of = std::collections::HashMap::new();
+                for (i, &c) in sa
+                    .classes
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| **c != u32::MAX)
+                {
+                    let row: Vec<u32> = (0..entries)
+                        .map(|k| sa.coefs[k * a.layout.len + i].to_bits())
+                        .collect();
+                    assert_eq!(*row_of.entry(c).or_insert_with(|| row.clone()), row);
+                }
+            }
         }
     }
 }
