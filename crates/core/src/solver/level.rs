@@ -48,6 +48,8 @@ pub(crate) struct Level<const D: usize> {
     pub coords: Vec<[isize; D]>,
     pub offsets: Vec<isize>,
     pub coefs: Coefs,
+    /// D⁻¹ per padded node (0 away from the unknowns) for stored stencils; empty for
+    /// a constant one (see [`Level::diagonal`]).
     pub dinv: Vec<f64>,
     /// Per padded row: whether it holds an unknown.
     pub active: Vec<bool>,
@@ -59,10 +61,6 @@ impl<const D: usize> Level<D> {
     /// The constant stencil `stencil` on the unknowns `mask`.
     pub(crate) fn constant(layout: Layout<D>, mask: Vec<bool>, stencil: &Stencil<D>) -> Self {
         let c0 = stencil.centre();
-        let dinv = mask
-            .par_iter()
-            .map(|&m| if m { 1.0 / c0 } else { 0.0 })
-            .collect();
         let lmax = stencil.coefs.iter().map(|c| c.abs()).sum::<f64>() / c0;
         Self {
             unknowns: mask.par_iter().filter(|&&m| m).count(),
@@ -72,8 +70,19 @@ impl<const D: usize> Level<D> {
             coefs: Coefs::Const(stencil.coefs.clone()),
             layout,
             mask,
-            dinv,
+            dinv: Vec::new(),
             lmax,
+        }
+    }
+
+    /// D⁻¹: one value for a constant stencil, else one per node.
+    pub(crate) fn diagonal(&self) -> Diagonal<'_> {
+        match &self.coefs {
+            Coefs::Const(c) => {
+                let centre = self.coords.iter().position(|o| o.iter().all(|&k| k == 0));
+                Diagonal::Uniform(1.0 / centre.map_or(0.0, |e| c[e]))
+            }
+            Coefs::Stored(_) => Diagonal::Nodes(&self.dinv),
         }
     }
 
@@ -137,6 +146,7 @@ impl<const D: usize> Level<D> {
     ) -> Vec<f64> {
         let rl = self.layout.row_len();
         let (pad, w, len) = (self.layout.pad, self.layout.shape[0], self.layout.len);
+        let diagonal = self.diagonal();
         y.par_chunks_mut(rl)
             .enumerate()
             .with_min_len(min_rows(rl))
@@ -151,7 +161,7 @@ impl<const D: usize> Level<D> {
                 let yr = &mut yrow[pad..pad + w];
                 let row = RowFinish {
                     m: &self.mask[base..base + w],
-                    dinv: &self.dinv[base..base + w],
+                    dinv: diagonal.slice(base, w),
                     x: &x[base..base + w],
                     finish: finish.row(base, w),
                 };
@@ -210,7 +220,7 @@ impl<const D: usize> Level<D> {
         let inv_theta = 1.0 / theta;
         if zero && degree == 1 {
             // Plain damped Jacobi from zero: one pass.
-            zip2(x, b, &self.dinv, |x, b, di| *x = b * di * inv_theta);
+            zip2(x, b, self.diagonal(), |x, b, di| *x = b * di * inv_theta);
             return;
         }
         if !zero && degree == 1 {
@@ -221,14 +231,21 @@ impl<const D: usize> Level<D> {
         }
         // The first term: d = D⁻¹ r / θ and x += d (x = d from zero), in one pass.
         if zero {
-            zip4(x, &mut s.d, &mut s.r, b, &self.dinv, |x, d, r, b, di| {
-                *d = b * di * inv_theta;
-                *r = b;
-                *x = *d;
-            });
+            zip4(
+                x,
+                &mut s.d,
+                &mut s.r,
+                b,
+                self.diagonal(),
+                |x, d, r, b, di| {
+                    *d = b * di * inv_theta;
+                    *r = b;
+                    *x = *d;
+                },
+            );
         } else {
             self.apply(x, Some(b), &mut s.r);
-            zip3(x, &mut s.d, &s.r, &self.dinv, |x, d, r, di| {
+            zip3(x, &mut s.d, &s.r, self.diagonal(), |x, d, r, di| {
                 *d = r * di * inv_theta;
                 *x += *d;
             });
@@ -243,7 +260,7 @@ impl<const D: usize> Level<D> {
                 &mut s.r,
                 &mut s.d,
                 &s.ad,
-                &self.dinv,
+                self.diagonal(),
                 |x, r, d, ad, di| {
                     *r -= ad;
                     *d = c1 * *d + c2 * *r * di;
@@ -419,7 +436,7 @@ impl<'a> Finish<'a> {
 /// One row's view for [`Finish`]: its mask, D⁻¹ and `x`, and the row of `b`.
 struct RowFinish<'a> {
     m: &'a [bool],
-    dinv: &'a [f64],
+    dinv: Diagonal<'a>,
     x: &'a [f64],
     finish: Finish<'a>,
 }
@@ -436,7 +453,7 @@ impl RowFinish<'_> {
     #[inline(always)]
     fn each(&self, y: &mut [f64], ax: impl Fn(usize, f64) -> f64) {
         let w = y.len();
-        let (m, dinv, x) = (&self.m[..w], &self.dinv[..w], &self.x[..w]);
+        let (m, x) = (&self.m[..w], &self.x[..w]);
         match self.finish {
             Finish::Product => {
                 for j in 0..w {
@@ -451,9 +468,19 @@ impl RowFinish<'_> {
             }
             Finish::Jacobi { b, s } => {
                 let b = &b[..w];
-                for j in 0..w {
-                    let r = if m[j] { b[j] - ax(j, y[j]) } else { 0.0 };
-                    y[j] = x[j] + r * dinv[j] * s;
+                let r = |j: usize, y: f64| if m[j] { b[j] - ax(j, y) } else { 0.0 };
+                match self.dinv {
+                    Diagonal::Uniform(d) => {
+                        for j in 0..w {
+                            y[j] = x[j] + r(j, y[j]) * d * s;
+                        }
+                    }
+                    Diagonal::Nodes(dinv) => {
+                        let dinv = &dinv[..w];
+                        for j in 0..w {
+                            y[j] = x[j] + r(j, y[j]) * dinv[j] * s;
+                        }
+                    }
                 }
             }
         }
@@ -524,60 +551,109 @@ pub(crate) fn zip1(a: &mut [f64], b: &[f64], f: impl Fn(&mut f64, f64) + Sync) {
         .for_each(|(a, b)| a.iter_mut().zip(b).for_each(|(a, &b)| f(a, b)));
 }
 
-/// Parallel element-wise `f(a, b, c)`.
-pub(crate) fn zip2(a: &mut [f64], b: &[f64], c: &[f64], f: impl Fn(&mut f64, f64, f64) + Sync) {
-    a.par_chunks_mut(CHUNK)
-        .zip(b.par_chunks(CHUNK))
-        .zip(c.par_chunks(CHUNK))
-        .for_each(|((a, b), c)| {
+/// D⁻¹ of a level ([`Level::diagonal`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Diagonal<'a> {
+    /// One value on every unknown (a constant stencil). Applied everywhere: the
+    /// vectors it scales are zero away from the unknowns, so the products there stay
+    /// zero, as with an explicit 0.
+    Uniform(f64),
+    /// One value per padded node.
+    Nodes(&'a [f64]),
+}
+
+impl<'a> Diagonal<'a> {
+    /// The `w` values from node `start` on.
+    fn slice(self, start: usize, w: usize) -> Self {
+        match self {
+            Self::Uniform(d) => Self::Uniform(d),
+            Self::Nodes(d) => Self::Nodes(&d[start..start + w]),
+        }
+    }
+}
+
+/// Parallel element-wise `f(a, b, dinv)`.
+pub(crate) fn zip2(
+    a: &mut [f64],
+    b: &[f64],
+    dinv: Diagonal<'_>,
+    f: impl Fn(&mut f64, f64, f64) + Sync,
+) {
+    let chunks = a.par_chunks_mut(CHUNK).zip(b.par_chunks(CHUNK));
+    match dinv {
+        Diagonal::Uniform(c) => chunks.for_each(|(a, b)| {
+            for (a, &b) in a.iter_mut().zip(b) {
+                f(a, b, c);
+            }
+        }),
+        Diagonal::Nodes(c) => chunks.zip(c.par_chunks(CHUNK)).for_each(|((a, b), c)| {
             for ((a, &b), &c) in a.iter_mut().zip(b).zip(c) {
                 f(a, b, c);
             }
-        });
+        }),
+    }
 }
 
-/// Parallel element-wise `f(a, b, c, d)`.
+/// Parallel element-wise `f(a, b, c, dinv)`.
 pub(crate) fn zip3(
     a: &mut [f64],
     b: &mut [f64],
     c: &[f64],
-    d: &[f64],
+    dinv: Diagonal<'_>,
     f: impl Fn(&mut f64, &mut f64, f64, f64) + Sync,
 ) {
-    a.par_chunks_mut(CHUNK)
+    let chunks = a
+        .par_chunks_mut(CHUNK)
         .zip(b.par_chunks_mut(CHUNK))
-        .zip(c.par_chunks(CHUNK))
-        .zip(d.par_chunks(CHUNK))
-        .for_each(|(((a, b), c), d)| {
-            for (((a, b), &c), &d) in a.iter_mut().zip(b.iter_mut()).zip(c).zip(d) {
+        .zip(c.par_chunks(CHUNK));
+    match dinv {
+        Diagonal::Uniform(d) => chunks.for_each(|((a, b), c)| {
+            for ((a, b), &c) in a.iter_mut().zip(b.iter_mut()).zip(c) {
                 f(a, b, c, d);
             }
-        });
+        }),
+        Diagonal::Nodes(d) => chunks
+            .zip(d.par_chunks(CHUNK))
+            .for_each(|(((a, b), c), d)| {
+                for (((a, b), &c), &d) in a.iter_mut().zip(b.iter_mut()).zip(c).zip(d) {
+                    f(a, b, c, d);
+                }
+            }),
+    }
 }
 
-/// Parallel element-wise `f(a, b, c, d, e)`.
+/// Parallel element-wise `f(a, b, c, d, dinv)`.
 pub(crate) fn zip4(
     a: &mut [f64],
     b: &mut [f64],
     c: &mut [f64],
     d: &[f64],
-    e: &[f64],
+    dinv: Diagonal<'_>,
     f: impl Fn(&mut f64, &mut f64, &mut f64, f64, f64) + Sync,
 ) {
-    a.par_chunks_mut(CHUNK)
+    let chunks = a
+        .par_chunks_mut(CHUNK)
         .zip(b.par_chunks_mut(CHUNK))
         .zip(c.par_chunks_mut(CHUNK))
-        .zip(d.par_chunks(CHUNK))
-        .zip(e.par_chunks(CHUNK))
-        .for_each(|((((a, b), c), d), e)| {
-            for ((((a, b), c), &d), &e) in a
-                .iter_mut()
-                .zip(b.iter_mut())
-                .zip(c.iter_mut())
-                .zip(d)
-                .zip(e)
-            {
+        .zip(d.par_chunks(CHUNK));
+    match dinv {
+        Diagonal::Uniform(e) => chunks.for_each(|(((a, b), c), d)| {
+            for (((a, b), c), &d) in a.iter_mut().zip(b.iter_mut()).zip(c.iter_mut()).zip(d) {
                 f(a, b, c, d, e);
             }
-        });
+        }),
+        Diagonal::Nodes(e) => chunks
+            .zip(e.par_chunks(CHUNK))
+            .for_each(|((((a, b), c), d), e)| {
+                for ((((a, b), c), &d), &e) in a
+                    .iter_mut()
+                    .zip(b.iter_mut())
+                    .zip(c.iter_mut())
+                    .zip(d)
+                    .zip(e)
+                {
+                    f(a, b, c, d, e);
+                }
+            }),
+    }
 }
