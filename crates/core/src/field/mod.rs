@@ -104,7 +104,8 @@ impl<const D: usize> FieldSolver<D> {
     /// if the coarsest multigrid level cannot be factorised.
     ///
     /// # Performance
-    /// Linear in nodes: about 0.1 s for a 1024² map with the harmonic operator.
+    /// Linear in nodes: about 25 ms for a 1024² map with the harmonic operator and
+    /// 45 ms with the biharmonic one on two idle cores (`swarmsteer bench`).
     pub fn new(grid: impl Into<Arc<Grid<D>>>, params: FieldParams) -> Result<Self, CoreError> {
         params.validate()?;
         let t0 = Instant::now();
