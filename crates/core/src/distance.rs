@@ -88,7 +88,6 @@ pub fn geodesic_distance<const D: usize>(grid: &Grid<D>, sources: &[usize]) -> V
         .iter()
         .map(|&f| if f { UNREACHABLE } else { f64::NEG_INFINITY })
         .collect();
-    let mut settled = vec![false; free.len()];
     let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); n_buckets];
     let mut queued = 0usize;
     for &s in sources {
@@ -105,11 +104,13 @@ pub fn geodesic_distance<const D: usize>(grid: &Grid<D>, sources: &[usize]) -> V
         queued -= bucket.len();
         for &u in &bucket {
             let u = u as usize;
-            if settled[u] {
+            let du = dist[u];
+            // An entry left behind when the node's distance fell into an earlier
+            // bucket (every bucket holds distances in [k, k + 1), and the buckets
+            // in use span fewer than `n_buckets` values).
+            if (du as usize) & wrap != slot {
                 continue;
             }
-            settled[u] = true;
-            let du = dist[u];
             for m in &moves {
                 let v = (u as isize + m.offset) as usize;
                 let nd = du + m.length;
