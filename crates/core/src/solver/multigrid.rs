@@ -519,10 +519,10 @@ impl Neighbourhood {
     }
 }
 
-/// The flags `mask[start..start + n]` (n ≤ 8) as the low bits of a byte.
+/// The flags `mask[start..start + n]` (1 ≤ n ≤ 8) as the low bits of a byte.
 #[inline]
 fn pack(mask: &[bool], start: usize, n: usize) -> u8 {
-    debug_assert!(n <= 8);
+    debug_assert!((1..=8).contains(&n));
     match mask.get(start..start + 8) {
         Some(window) => {
             // Eight flags as the bytes of a word (0 or 1 each), the ones past `n`
@@ -693,18 +693,18 @@ fn galerkin_by<const D: usize>(fine: &Level<D>, patterns: bool) -> Level<D> {
             .for_each(|(acc, &(ci, f0))| stencil_of(ci, f0, acc));
         CoarseRows::Classes { table, class }
     };
-    let nodes_of = |q| unknowns_of_row(q);
     let rows = match hood {
         Some(h) if !h.classes => by_patterns(classify(&cl, &mask, |q| {
-            nodes_of(q).map(|(ci, f0)| (ci, f0, h.unknowns(fine, &mask, ci, f0)))
+            unknowns_of_row(q).map(|(ci, f0)| (ci, f0, h.unknowns(fine, &mask, ci, f0)))
         })),
         Some(h) if h.fine_rows.len() * h.fine_side == 25 => {
             by_patterns(classify(&cl, &mask, |q| {
-                nodes_of(q).map(|(ci, f0)| (ci, f0, h.class_key::<D, 25>(fine, &mask, ci, f0)))
+                unknowns_of_row(q)
+                    .map(|(ci, f0)| (ci, f0, h.class_key::<D, 25>(fine, &mask, ci, f0)))
             }))
         }
         Some(h) => by_patterns(classify(&cl, &mask, |q| {
-            nodes_of(q).map(|(ci, f0)| (ci, f0, h.class_key::<D, 49>(fine, &mask, ci, f0)))
+            unknowns_of_row(q).map(|(ci, f0)| (ci, f0, h.class_key::<D, 49>(fine, &mask, ci, f0)))
         })),
         None => {
             let mut coefs = vec![0.0; cl.len * kc];
