@@ -387,3 +387,23 @@ fn gather_under_slide_motion_escorts_when_its_plans_stall() {
     .unwrap();
     assert_eq!(out.reached, out.agents, "{} of {}", out.reached, out.agents);
 }
+
+#[test]
+fn polishing_the_kept_sequence_makes_gathering_shorter_here() {
+    // Local search over the whole kept sequence (on by default under grid motion).
+    let (field, start) = vessel(64);
+    let (polished, bound) = gathered(&field, &start, "gather");
+    let mut plain = Gather::<2>::new(GatherParams {
+        polish_first: 0,
+        polish_step: 0,
+        ..GatherParams::default()
+    })
+    .unwrap();
+    let (unpolished, _) = gathered_by(&field, &start, &mut plain);
+    let (polished, unpolished) = (polished.unwrap(), unpolished.unwrap());
+    assert!(polished >= bound);
+    assert!(
+        polished < unpolished,
+        "polished {polished}, unpolished {unpolished}"
+    );
+}

@@ -21,6 +21,7 @@
 mod dsp;
 mod mte;
 mod pilot;
+mod polish;
 
 use crate::motion::cells::{CellWorld, NONE, Occupied};
 

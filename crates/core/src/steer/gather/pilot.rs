@@ -19,7 +19,12 @@
 //! along a shortest sequence for the two, which stops bringing one home from pushing
 //! its partner out; the candidates then also include such pair escorts.
 //! Escorts can cycle under `continue` arrival, so when the first one does not end
-//! within 32 times the lower bound the first sequence is DSP's, which always ends. Merged robots
+//! within 32 times the lower bound the first sequence is DSP's, which always ends.
+//!
+//! In the grid world the kept sequence is also *polished* at every step (see the
+//! `polish` module): a local search edits it anywhere, not only at its start, and
+//! keeps an edit when the whole sequence gets shorter. Its work is counted in cell
+//! moves, not time, so the plans do not depend on the machine. Merged robots
 //! are one cell, identical states are scored once, and rollouts are cut at the
 //! length to beat. A search that finds nothing shorter is followed by a pause of up
 //! to `pause_limit` steps before the next (doubling while searches keep failing),
@@ -43,6 +48,7 @@ use crate::motion::cells::{CellWorld, Occupied, PairSteps};
 use crate::steer::{Policy, StepContext, snap};
 
 use super::dsp::DspDecider;
+use super::polish::Polisher;
 use super::{Decider, WorldCache, holds, occupied_of, roll_out, walk_home};
 
 /// Parameters of [`Gather`]; `Default` is the tuned policy (the same on every map).
@@ -71,6 +77,16 @@ pub struct GatherParams {
     /// escorts (0: never). 640 MB holds maps of up to about 25,000 free cells; the
     /// table is built once per map and target (about 20 s at 22,851 cells).
     pub pair_table_mb: usize,
+    /// Work of the polisher at the first search in a world, in millions of cell
+    /// moves (grid motion only; see the `polish` module): local search that deletes,
+    /// inserts and replaces runs anywhere in the kept sequence and keeps an edit when
+    /// the whole gets shorter (0: no polishing). Two cores make about 400–500
+    /// million a second on the 100² benchmark maps: the default takes 8–10 s there.
+    /// A time budget (`control --budget-ms`) cuts it short.
+    pub polish_first: u64,
+    /// Work of the polisher at every later step, millions of cell moves (the
+    /// default: about 20–40 ms).
+    pub polish_step: u64,
 }
 
 impl Default for GatherParams {
@@ -83,6 +99,8 @@ impl Default for GatherParams {
             commit_divisor: 4,
             pause_limit: 4,
             pair_table_mb: 640,
+            polish_first: 4000,
+            polish_step: 20,
         }
     }
 }
@@ -120,16 +138,20 @@ impl<const D: usize> Decider<D> for Escort {
 
 /// Marks for removing duplicate cells in O(1) each: a cell is taken when its stamp
 /// differs from the current generation.
-struct Stamps {
+pub(super) struct Stamps {
     stamp: Vec<u32>,
     generation: u32,
+    /// Cell moves made through these marks ([`advance`] counts them): the work of a
+    /// search, independent of the machine and of the number of threads.
+    pub(super) work: u64,
 }
 
 impl Stamps {
-    fn new(cells: usize) -> Self {
+    pub(super) fn new(cells: usize) -> Self {
         Self {
             stamp: vec![0; cells],
             generation: 0,
+            work: 0,
         }
     }
 
@@ -171,7 +193,7 @@ fn worst_partner(pairs: &PairSteps, cells: &[u32], far: u32) -> Option<(u32, u32
 /// With a pair table the rollout escorts *pairs*: the farthest cell and the occupied
 /// cell that is hardest to gather with it are walked into the target together along
 /// a shortest sequence for the two ([`PairSteps`]), then the next such pair.
-fn escort_rollout<const D: usize>(
+pub(super) fn escort_rollout<const D: usize>(
     world: &CellWorld<D>,
     pairs: Option<&PairSteps>,
     start: &[u32],
@@ -223,6 +245,7 @@ fn escort_rollout<const D: usize>(
                 if moves.len() + left as usize > cap {
                     return None;
                 }
+                stamps.work += PAIR_WORK * world.moves() as u64;
                 let m = (0..world.moves())
                     .find(|&m| p.get(world.next(a, m), world.next(b, m)) == Some(left - 1))?;
                 leaders = Some((world.next(a, m), world.next(b, m)));
@@ -235,9 +258,14 @@ fn escort_rollout<const D: usize>(
     }
 }
 
+/// Work counted for a move besides its cells (finding the farthest cell, choosing
+/// the move), and for one look-up in the pair table (a cache miss, mostly).
+const STEP_WORK: u64 = 16;
+const PAIR_WORK: u64 = 16;
+
 /// The distinct cells `cells` lead to under move `m`, into `out`.
 #[inline]
-fn advance<const D: usize>(
+pub(super) fn advance<const D: usize>(
     world: &CellWorld<D>,
     cells: &[u32],
     m: usize,
@@ -245,6 +273,7 @@ fn advance<const D: usize>(
     out: &mut Vec<u32>,
 ) {
     stamps.clear();
+    stamps.work += cells.len() as u64 + STEP_WORK;
     out.clear();
     for &c in cells {
         let n = world.next(c, m);
@@ -304,6 +333,10 @@ pub struct Gather<const D: usize> {
     /// An escort of one robot (its index) by its own desired direction, until a step:
     /// what an approximate world falls back on when its plans stop coming closer.
     escort: Option<(usize, usize)>,
+    /// The local search over the kept sequence, and whether its first (longer)
+    /// polish in this world is still to come.
+    polisher: Polisher,
+    first_polish: bool,
 }
 
 impl<const D: usize> Gather<D> {
@@ -344,6 +377,8 @@ impl<const D: usize> Gather<D> {
             recent: VecDeque::new(),
             promise: None,
             escort: None,
+            polisher: Polisher::default(),
+            first_polish: true,
         })
     }
 }
@@ -576,6 +611,26 @@ impl<const D: usize> Gather<D> {
     }
 }
 
+impl<const D: usize> Gather<D> {
+    /// Polish the kept sequence (the longer first polish once per world).
+    fn polish(&mut self, world: &CellWorld<D>, occ: &Occupied, deadline: Option<Instant>) {
+        let millions = if std::mem::take(&mut self.first_polish) {
+            self.params.polish_first
+        } else {
+            self.params.polish_step
+        };
+        let pairs = self.pairs.as_ref();
+        self.polisher.polish(
+            world,
+            pairs,
+            &occ.cells,
+            &mut self.kept,
+            millions.saturating_mul(1_000_000),
+            deadline,
+        );
+    }
+}
+
 /// States remembered to notice a cycle, and the steps then followed without searching.
 const CYCLE_WINDOW: usize = 32;
 const CYCLE_HOLD: usize = 32;
@@ -699,6 +754,10 @@ impl<const D: usize> Policy<D> for Gather<D> {
                     self.kept.clear();
                 }
             }
+            if fresh {
+                self.polisher = Polisher::default();
+                self.first_polish = true;
+            }
             if fresh || self.kept.is_empty() {
                 self.kept = Self::initial(world, self.pairs.as_ref(), &occ);
                 self.committed = 0;
@@ -711,6 +770,9 @@ impl<const D: usize> Policy<D> for Gather<D> {
             }
             if self.committed == 0 {
                 self.improve(world, &occ, ctx.deadline);
+            }
+            if world.is_lattice() {
+                self.polish(world, &occ, ctx.deadline);
             }
             self.committed = self.committed.saturating_sub(1);
             if !world.is_lattice() && self.stalled(ctx.step) {
