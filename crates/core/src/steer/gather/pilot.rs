@@ -85,7 +85,8 @@ pub struct GatherParams {
     /// A time budget (`control --budget-ms`) cuts it short.
     pub polish_first: u64,
     /// Work of the polisher at every later step, millions of cell moves (the
-    /// default: about 20–40 ms).
+    /// default: about 20–40 ms). Not under a time budget (`control --budget-ms`),
+    /// where only the first step polishes, until its deadline.
     pub polish_step: u64,
 }
 
@@ -612,10 +613,15 @@ impl<const D: usize> Gather<D> {
 }
 
 impl<const D: usize> Gather<D> {
-    /// Polish the kept sequence (the longer first polish once per world).
+    /// Polish the kept sequence (the longer first polish once per world). In a
+    /// closed loop with a time budget only the first polish is made (cut at its
+    /// deadline): a later one re-simulates the whole plan before its first edit,
+    /// milliseconds on the larger maps, and most answers would no longer come at once.
     fn polish(&mut self, world: &CellWorld<D>, occ: &Occupied, deadline: Option<Instant>) {
         let millions = if std::mem::take(&mut self.first_polish) {
             self.params.polish_first
+        } else if deadline.is_some() {
+            return;
         } else {
             self.params.polish_step
         };
