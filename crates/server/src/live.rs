@@ -427,8 +427,9 @@ impl Live {
     }
 
     /// Take one step (the policy's direction, then every robot moves). Returns
-    /// `false`, taking none, when nothing is left to steer; a running simulation
-    /// then pauses.
+    /// `false`, taking none, when nothing is left to steer. A running simulation
+    /// pauses when nothing is left to steer, also right after the step that made it
+    /// so.
     pub fn step_once(&mut self) -> bool {
         if !self.has_work() {
             if self.running {
@@ -453,6 +454,12 @@ impl Live {
             self.previous = Some(u);
         }
         self.step += 1;
+        // A run pauses as soon as nothing is left to steer, so that no state shows
+        // every robot home while still running.
+        if self.running && !self.has_work() {
+            self.running = false;
+            self.state_version += 1;
+        }
         true
     }
 
@@ -1157,6 +1164,18 @@ mod tests {
         let plan: Vec<[f64; 2]> = outcome.steps.iter().map(|s| s.direction).collect();
         assert_eq!(live.plan(), plan);
         assert_eq!(live.swarm().positions, swarm.positions);
+    }
+
+    #[test]
+    fn a_running_simulation_pauses_at_the_step_that_brings_the_last_robot_home() {
+        let mut live = branch(10);
+        live.set_running(true);
+        while live.step_once() {
+            let home = live.reached() == 10;
+            assert_eq!(live.running(), !home, "step {}", live.step_count());
+            assert!(live.step_count() < 4000);
+        }
+        assert_eq!(live.reached(), 10);
     }
 
     #[test]
