@@ -348,6 +348,30 @@ fn an_overall_memory_limit_bounds_the_pair_table_and_nothing_else() {
     assert_eq!(critical.clone().within_memory(1), critical);
 }
 
+#[test]
+fn an_interactive_run_caps_the_first_polish_and_the_pair_table() {
+    use swarmsteer_core::steer::{INTERACTIVE_PAIR_MB, INTERACTIVE_POLISH};
+    let Ok(PolicySpec::Gather(p)) = PolicySpec::from_name("gather").map(PolicySpec::interactive)
+    else {
+        panic!("gather stays gather");
+    };
+    assert_eq!(
+        (p.polish_first, p.polish_lineages, p.pair_table_mb),
+        (INTERACTIVE_POLISH, 1, INTERACTIVE_PAIR_MB)
+    );
+    assert_eq!(p.run_lengths, GatherParams::default().run_lengths);
+    // Budgets already below the caps are kept.
+    let small = PolicySpec::Gather(GatherParams {
+        polish_first: 10,
+        polish_lineages: 1,
+        pair_table_mb: 1,
+        ..GatherParams::default()
+    });
+    assert_eq!(small.clone().interactive(), small);
+    let critical = PolicySpec::from_name("critical").unwrap();
+    assert_eq!(critical.clone().interactive(), critical);
+}
+
 /// Under slide motion `gather` plans in an approximate cell world whose plans can stop
 /// coming true (on this tree from its 68 tips every repaired plan promised the same
 /// end for thousands of steps, and no robot came home); it then escorts the farthest
@@ -405,5 +429,46 @@ fn polishing_the_kept_sequence_makes_gathering_shorter_here() {
     assert!(
         polished < unpolished,
         "polished {polished}, unpolished {unpolished}"
+    );
+}
+
+#[test]
+fn polishing_in_lineages_gathers_and_repeats_on_any_thread_count() {
+    // Four local searches from the same plan, the better half going on each round.
+    let (field, start) = vessel(64);
+    let params = GatherParams {
+        polish_first: 40,
+        polish_step: 0,
+        polish_lineages: 4,
+        ..GatherParams::default()
+    };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut p = Gather::<2>::new(params.clone()).unwrap();
+            gathered_by(&field, &start, &mut p)
+        })
+    };
+    let (one, bound) = run(1);
+    let steps = one.expect("gathers every robot");
+    assert!(steps >= bound);
+    assert_eq!(run(3).0, Some(steps));
+    let mut unpolished = Gather::<2>::new(GatherParams {
+        polish_first: 0,
+        polish_step: 0,
+        ..GatherParams::default()
+    })
+    .unwrap();
+    let (plain, _) = gathered_by(&field, &start, &mut unpolished);
+    assert!(steps < plain.unwrap(), "{steps} against {plain:?}");
+    assert!(
+        Gather::<2>::new(GatherParams {
+            polish_lineages: 0,
+            ..GatherParams::default()
+        })
+        .is_err()
     );
 }

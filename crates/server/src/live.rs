@@ -253,10 +253,8 @@ impl Live {
         let size = grid.shape();
         let free = grid.layout().unpad_array(grid.free_padded());
         let field = Arc::new(prepared.field);
-        let policy = prepared
-            .policy
-            .build::<2>()
-            .map_err(core("the scenario's policy"))?;
+        let spec = prepared.policy.interactive();
+        let policy = spec.build::<2>().map_err(core("the scenario's policy"))?;
         let swarm = Swarm::new(&field, prepared.start).map_err(core("the robots"))?;
         let solve_ms = field.stats().timings.solve_s * 1e3;
         let prepare_ms = field.stats().timings.prepare_s * 1e3;
@@ -267,7 +265,7 @@ impl Live {
             solver: prepared.solver,
             field,
             sim: prepared.sim,
-            spec: prepared.policy,
+            spec,
             policy,
             memory_limit: u64::MAX,
             spawn,
@@ -568,7 +566,9 @@ impl Live {
         Ok(())
     }
 
-    /// Choose the policy by name (its default parameters); it starts afresh.
+    /// Choose the policy by name (its default parameters, made
+    /// [interactive](PolicySpec::interactive): `gather` polishes its first plan for
+    /// about half a second, not 8–40 s); it starts afresh.
     ///
     /// # Errors
     /// An unknown name.
@@ -580,7 +580,8 @@ impl Live {
                     PolicySpec::NAMES.join(", ")
                 ))
             })?
-            .within_memory(self.memory_limit);
+            .within_memory(self.memory_limit)
+            .interactive();
         self.policy = spec.build::<2>().map_err(core("the policy"))?;
         self.spec = spec;
         self.state_version += 1;
@@ -1267,6 +1268,9 @@ mod tests {
                 .to_string()
                 .contains("mean-shift")
         );
+        live.set_policy("gather").unwrap();
+        let interactive = PolicySpec::from_name("gather").unwrap().interactive();
+        assert_eq!(live.spec, interactive);
         live.set_policy("mean-shift").unwrap();
         assert_eq!(live.state(false).policy, "mean-shift");
         live.apply(&Settings {

@@ -188,6 +188,14 @@ impl Default for PolicySpec {
     }
 }
 
+/// `gather`'s first polish in an interactive run, millions of cell moves (see
+/// [`PolicySpec::interactive`]).
+pub const INTERACTIVE_POLISH: u64 = 250;
+
+/// `gather`'s largest pair table in an interactive run, MB (see
+/// [`PolicySpec::interactive`]).
+pub const INTERACTIVE_PAIR_MB: usize = 16;
+
 impl PolicySpec {
     /// The policies `--policy all` compares under a motion model: the steering
     /// policies under slide motion; the gathering planners, `critical` and the
@@ -225,6 +233,25 @@ impl PolicySpec {
             Self::Gather(mut p) => {
                 let mb = usize::try_from(bytes >> 20).unwrap_or(usize::MAX);
                 p.pair_table_mb = p.pair_table_mb.min(mb);
+                Self::Gather(p)
+            }
+            other => other,
+        }
+    }
+
+    /// This policy for a live, interactive run (the browser viewer), where one step
+    /// may not take seconds: `gather` polishes its first plan for at most
+    /// [`INTERACTIVE_POLISH`] million cell moves in one lineage (about half a second
+    /// on two cores instead of 8–40 s) and builds a pair table of at most
+    /// [`INTERACTIVE_PAIR_MB`] MB (maps of up to about 4,000 free cells; the full
+    /// table takes up to 20 s to build). The plans can be longer; what the viewer
+    /// exports says which parameters it ran. Other policies are returned as they are.
+    pub fn interactive(self) -> Self {
+        match self {
+            Self::Gather(mut p) => {
+                p.polish_first = p.polish_first.min(INTERACTIVE_POLISH);
+                p.polish_lineages = 1;
+                p.pair_table_mb = p.pair_table_mb.min(INTERACTIVE_PAIR_MB);
                 Self::Gather(p)
             }
             other => other,

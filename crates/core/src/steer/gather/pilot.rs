@@ -24,7 +24,10 @@
 //! In the grid world the kept sequence is also *polished* at every step (see the
 //! `polish` module): a local search edits it anywhere, not only at its start, and
 //! keeps an edit when the whole sequence gets shorter. Its work is counted in cell
-//! moves, not time, so the plans do not depend on the machine. Merged robots
+//! moves, not time, so the plans do not depend on the machine. The first polish
+//! runs several local searches with their own random edits from the same sequence
+//! and keeps the better half after each round (successive halving): local search
+//! ends in different places from different edits. Merged robots
 //! are one cell, identical states are scored once, and rollouts are cut at the
 //! length to beat. A search that finds nothing shorter is followed by a pause of up
 //! to `pause_limit` steps before the next (doubling while searches keep failing),
@@ -88,6 +91,13 @@ pub struct GatherParams {
     /// default: about 20–40 ms). Not under a time budget (`control --budget-ms`),
     /// where only the first step polishes, until its deadline.
     pub polish_step: u64,
+    /// Lineages of the first polish (1: one local search): that many local
+    /// searches with their own random edits start from the same sequence and the
+    /// better half goes on after each round (successive halving), the work of
+    /// `polish_first` shared out so that the rounds together make it. Local search
+    /// ends in different places from different edits; keeping the best of several
+    /// is worth more than polishing one for longer. Not under a time budget.
+    pub polish_lineages: usize,
 }
 
 impl Default for GatherParams {
@@ -102,6 +112,7 @@ impl Default for GatherParams {
             pair_table_mb: 640,
             polish_first: 4000,
             polish_step: 20,
+            polish_lineages: 4,
         }
     }
 }
@@ -359,6 +370,13 @@ impl<const D: usize> Gather<D> {
                 });
             }
         }
+        if params.polish_lineages == 0 {
+            return Err(CoreError::InvalidParameter {
+                name: "polish_lineages",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
         if params.commit_divisor == 0 {
             return Err(CoreError::InvalidParameter {
                 name: "commit_divisor",
@@ -378,7 +396,7 @@ impl<const D: usize> Gather<D> {
             recent: VecDeque::new(),
             promise: None,
             escort: None,
-            polisher: Polisher::default(),
+            polisher: Polisher::lineage(0),
             first_polish: true,
         })
     }
@@ -618,7 +636,12 @@ impl<const D: usize> Gather<D> {
     /// deadline): a later one re-simulates the whole plan before its first edit,
     /// milliseconds on the larger maps, and most answers would no longer come at once.
     fn polish(&mut self, world: &CellWorld<D>, occ: &Occupied, deadline: Option<Instant>) {
-        let millions = if std::mem::take(&mut self.first_polish) {
+        let first = std::mem::take(&mut self.first_polish);
+        if first && deadline.is_none() && self.params.polish_lineages > 1 {
+            self.polish_lineages(world, occ);
+            return;
+        }
+        let millions = if first {
             self.params.polish_first
         } else if deadline.is_some() {
             return;
@@ -634,6 +657,44 @@ impl<const D: usize> Gather<D> {
             millions.saturating_mul(1_000_000),
             deadline,
         );
+    }
+}
+
+impl<const D: usize> Gather<D> {
+    /// The first polish by successive halving over [`GatherParams::polish_lineages`]
+    /// local searches: each round gives every lineage still in the same work, then
+    /// keeps the shorter half (the earlier lineage on ties), until one is left. The
+    /// rounds together make `polish_first` cell moves.
+    fn polish_lineages(&mut self, world: &CellWorld<D>, occ: &Occupied) {
+        let k = self.params.polish_lineages;
+        // Lineages polished over all rounds: k + ⌈k/2⌉ + … + 1.
+        let mut runs = 0;
+        let mut n = k;
+        loop {
+            runs += n;
+            if n == 1 {
+                break;
+            }
+            n = n.div_ceil(2);
+        }
+        let work = self.params.polish_first.saturating_mul(1_000_000) / runs as u64;
+        let pairs = self.pairs.as_ref();
+        let mut alive: Vec<(usize, Polisher, VecDeque<u8>)> = (0..k)
+            .map(|i| (i, Polisher::lineage(i), self.kept.clone()))
+            .collect();
+        loop {
+            for (_, polisher, kept) in &mut alive {
+                polisher.polish(world, pairs, &occ.cells, kept, work, None);
+            }
+            if alive.len() == 1 {
+                break;
+            }
+            alive.sort_by_key(|(i, _, kept)| (kept.len(), *i));
+            alive.truncate(alive.len().div_ceil(2));
+        }
+        let (_, polisher, kept) = alive.pop().expect("one lineage is left");
+        self.polisher = polisher;
+        self.kept = kept;
     }
 }
 
@@ -761,7 +822,7 @@ impl<const D: usize> Policy<D> for Gather<D> {
                 }
             }
             if fresh {
-                self.polisher = Polisher::default();
+                self.polisher = Polisher::lineage(0);
                 self.first_polish = true;
             }
             if fresh || self.kept.is_empty() {

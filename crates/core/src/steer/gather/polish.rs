@@ -65,6 +65,18 @@ impl Default for Polisher {
 }
 
 impl Polisher {
+    /// The polisher of lineage `k`: its own stream of edits (lineage 0 is the
+    /// default one).
+    pub(super) fn lineage(k: usize) -> Self {
+        let mut p = Self::default();
+        // Distinct non-zero states (xorshift never leaves zero).
+        p.state ^= (k as u64).wrapping_mul(0xD1B5_4A32_D192_ED03);
+        if p.state == 0 {
+            p.state = 1;
+        }
+        p
+    }
+
     fn next(&mut self) -> u64 {
         let mut x = self.state;
         x ^= x << 13;
