@@ -295,6 +295,45 @@ pub(super) fn advance<const D: usize>(
     }
 }
 
+/// [`advance`], and the fingerprint of the cells it leaves (see [`fingerprint`]) from
+/// the same pass.
+pub(super) fn advance_print<const D: usize>(
+    world: &CellWorld<D>,
+    cells: &[u32],
+    m: usize,
+    stamps: &mut Stamps,
+    out: &mut Vec<u32>,
+) -> u64 {
+    stamps.clear();
+    stamps.work += cells.len() as u64 + STEP_WORK;
+    out.clear();
+    let mut print = 0u64;
+    for &c in cells {
+        let n = world.next(c, m);
+        if stamps.take(n) {
+            out.push(n);
+            print = print.wrapping_add(cell_print(n));
+        }
+    }
+    print
+}
+
+/// A 64-bit fingerprint of a set of distinct cells, whatever their order: the sum of
+/// a mixed hash of each (two different sets share one with odds of about 2⁻⁶⁴).
+pub(super) fn fingerprint(cells: &[u32]) -> u64 {
+    cells
+        .iter()
+        .fold(0u64, |p, &c| p.wrapping_add(cell_print(c)))
+}
+
+/// The hash of one cell (SplitMix64's finaliser).
+fn cell_print(c: u32) -> u64 {
+    let mut z = u64::from(c).wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
 /// `moves` made complete from `start`: cut where every robot is in the target, or
 /// followed by the escort rollout for the robots it leaves outside; `None` when that
 /// rollout does not end within `cap` moves.
