@@ -83,8 +83,9 @@ pub struct GatherParams {
     /// Work of the polisher at the first search in a world, in millions of cell
     /// moves (grid motion only; see the `polish` module): local search that deletes,
     /// inserts and replaces runs anywhere in the kept sequence and keeps an edit when
-    /// the whole gets shorter (0: no polishing). Two cores make about 400–500
-    /// million a second on the 100² benchmark maps: the default takes 8–10 s there.
+    /// the whole gets shorter (0: no polishing). Two cores make about 600–750
+    /// million a second on the 100² benchmark maps (edits that rejoin the kept
+    /// sequence count only the moves simulated): the default takes 5–7 s there.
     /// A time budget (`control --budget-ms`) cuts it short.
     pub polish_first: u64,
     /// Work of the polisher at every later step, millions of cell moves (the
