@@ -83,9 +83,8 @@ pub struct GatherParams {
     /// Work of the polisher at the first search in a world, in millions of cell
     /// moves (grid motion only; see the `polish` module): local search that deletes,
     /// inserts and replaces runs anywhere in the kept sequence and keeps an edit when
-    /// the whole gets shorter (0: no polishing). Two cores make about 600–750
-    /// million a second on the 100² benchmark maps (edits that rejoin the kept
-    /// sequence count only the moves simulated): the default takes 5–7 s there.
+    /// the whole gets shorter (0: no polishing). Two cores make about 850
+    /// million a second on the 100² benchmark maps: the default takes about 5 s there.
     /// A time budget (`control --budget-ms`) cuts it short.
     pub polish_first: u64,
     /// Work of the polisher at every later step, millions of cell moves (the
@@ -277,7 +276,11 @@ const STEP_WORK: u64 = 16;
 const PAIR_WORK: u64 = 16;
 
 /// The distinct cells `cells` lead to under move `m`, into `out`.
-#[inline]
+///
+/// Never inlined: compiled on its own, the loop runs faster than inlined into the
+/// polisher's scoring closure (the first polish of `vessel-100` in about 5.3 s
+/// instead of 7.2 s, the same plans).
+#[inline(never)]
 pub(super) fn advance<const D: usize>(
     world: &CellWorld<D>,
     cells: &[u32],
@@ -294,45 +297,6 @@ pub(super) fn advance<const D: usize>(
             out.push(n);
         }
     }
-}
-
-/// [`advance`], and the fingerprint of the cells it leaves (see [`fingerprint`]) from
-/// the same pass.
-pub(super) fn advance_print<const D: usize>(
-    world: &CellWorld<D>,
-    cells: &[u32],
-    m: usize,
-    stamps: &mut Stamps,
-    out: &mut Vec<u32>,
-) -> u64 {
-    stamps.clear();
-    stamps.work += cells.len() as u64 + STEP_WORK;
-    out.clear();
-    let mut print = 0u64;
-    for &c in cells {
-        let n = world.next(c, m);
-        if stamps.take(n) {
-            out.push(n);
-            print = print.wrapping_add(cell_print(n));
-        }
-    }
-    print
-}
-
-/// A 64-bit fingerprint of a set of distinct cells, whatever their order: the sum of
-/// a mixed hash of each (two different sets share one with odds of about 2⁻⁶⁴).
-pub(super) fn fingerprint(cells: &[u32]) -> u64 {
-    cells
-        .iter()
-        .fold(0u64, |p, &c| p.wrapping_add(cell_print(c)))
-}
-
-/// The hash of one cell (SplitMix64's finaliser).
-fn cell_print(c: u32) -> u64 {
-    let mut z = u64::from(c).wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// `moves` made complete from `start`: cut where every robot is in the target, or

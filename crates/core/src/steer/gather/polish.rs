@@ -8,13 +8,7 @@
 //! moves, or replaces everything after a place by a run and the escort rollout — and
 //! scores each edited sequence by its **true length**: the edited moves are simulated
 //! from the state the sequence reaches at that place, cut where every robot is in the
-//! target, and robots the edit leaves outside are escorted home at its end. Once an
-//! edited sequence reaches a state that the kept one passes through later than the
-//! edit has taken to get there, it is done: the kept sequence's own moves from that
-//! state end (the same cells, the same moves), so the edit is scored without
-//! simulating them — merges make such rejoins common, and each saves the rest of a
-//! simulation. States are compared by a 64-bit fingerprint of the occupied cells, and
-//! a sequence is checked from its start before it is kept. An edit
+//! target, and robots the edit leaves outside are escorted home at its end. An edit
 //! is kept only when it makes the whole sequence strictly shorter, so polishing can
 //! only shorten it. Edits are drawn from a seeded generator and scored in parallel in
 //! batches; the shortest of a batch wins (the first on ties), so the result does not
@@ -24,11 +18,10 @@ use std::collections::VecDeque;
 use std::time::Instant;
 
 use rayon::prelude::*;
-use rustc_hash::FxHashMap;
 
 use crate::motion::cells::{CellWorld, PairSteps};
 
-use super::pilot::{Stamps, advance_print, escort_rollout, fingerprint};
+use super::pilot::{Stamps, advance, escort_rollout};
 
 /// Segment and run lengths the edits draw from.
 const LENGTHS: [usize; 14] = [1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64, 96, 128];
@@ -141,10 +134,7 @@ impl Polisher {
         }
         let mut seq: Vec<u8> = kept.iter().copied().collect();
         let mut stamps = Stamps::new(world.cells());
-        let Some(mut trace) = Trace::of(world, start, &seq, &mut stamps) else {
-            // Not a complete sequence: nothing to polish.
-            return false;
-        };
+        let mut marks = checkpoints(world, start, &seq, &mut stamps);
         let mut improved = false;
         let mut spent = 0;
         // No sequence is shorter than the farthest cell's way home.
@@ -166,7 +156,7 @@ impl Polisher {
                             return (None, 0);
                         }
                         let before = stamps.work;
-                        let seq = score(world, pairs, &seq, &trace, e, stamps, deadline);
+                        let seq = score(world, pairs, &seq, &marks, e, stamps, deadline);
                         (seq, stamps.work - before + EDIT_WORK)
                     },
                 )
@@ -177,13 +167,9 @@ impl Polisher {
                 .filter_map(|s| s.0)
                 .min_by_key(Vec::len)
                 .filter(|s| s.len() < best);
-            // A shortcut through a fingerprint shared by two different states would
-            // not gather every robot: the new sequence is checked before it is kept.
-            if let Some((s, t)) =
-                shortest.and_then(|s| Trace::of(world, start, &s, &mut stamps).map(|t| (s, t)))
-            {
+            if let Some(s) = shortest {
                 seq = s;
-                trace = t;
+                marks = checkpoints(world, start, &seq, &mut stamps);
                 improved = true;
             }
         }
@@ -195,19 +181,18 @@ impl Polisher {
 }
 
 /// The complete sequence that edit `e` of `seq` makes (from the start of `seq`),
-/// when it is shorter than `seq`. `trace` is `seq`'s.
+/// when it is shorter than `seq`. `marks` are `seq`'s checkpoints.
 fn score<const D: usize>(
     world: &CellWorld<D>,
     pairs: Option<&PairSteps>,
     seq: &[u8],
-    trace: &Trace,
+    marks: &[(usize, Vec<u32>)],
     e: &Edit,
     stamps: &mut Stamps,
     deadline: Option<Instant>,
 ) -> Option<Vec<u8>> {
-    let mark = e.at / CHECKPOINT;
-    let at = trace.marks[mark].0;
-    let lead = &seq[at..e.at];
+    let (at, cells) = &marks[e.at / CHECKPOINT];
+    let lead = &seq[*at..e.at];
     let rest = if e.keep_rest {
         &seq[e.at + e.cut..]
     } else {
@@ -215,82 +200,43 @@ fn score<const D: usize>(
     };
     let moves = lead.iter().chain(&e.insert).chain(rest).copied();
     let cap = seq.len() - 1 - at;
-    let from = Departure {
-        trace,
-        seq,
-        mark,
-        after: lead.len(),
-    };
-    let tail = complete(world, pairs, from, moves, cap, stamps, deadline)?;
-    Some([&seq[..at], &tail[..]].concat())
+    let tail = complete(world, pairs, cells, moves, cap, stamps, deadline)?;
+    Some([&seq[..*at], &tail[..]].concat())
 }
 
-/// The states a complete sequence passes through.
-struct Trace {
-    /// The cells every [`CHECKPOINT`] moves along it, with their positions.
-    marks: Vec<(usize, Vec<u32>)>,
-    /// The fingerprint of the cells after each of its prefixes, with the length of
-    /// the longest prefix that ends there.
-    states: FxHashMap<u64, usize>,
-}
-
-impl Trace {
-    /// The trace of `seq` from the cells `start`; `None` unless `seq` brings every
-    /// robot into the target at its end and not before.
-    fn of<const D: usize>(
-        world: &CellWorld<D>,
-        start: &[u32],
-        seq: &[u8],
-        stamps: &mut Stamps,
-    ) -> Option<Self> {
-        let all_in = |cells: &[u32]| cells.iter().all(|&c| world.in_target(c));
-        let mut marks = vec![(0, start.to_vec())];
-        let mut states = FxHashMap::default();
-        states.insert(fingerprint(start), 0);
-        let mut cells = start.to_vec();
-        let mut next = Vec::with_capacity(cells.len());
-        for (i, &m) in seq.iter().enumerate() {
-            if all_in(&cells) {
-                return None;
-            }
-            let print = advance_print(world, &cells, m as usize, stamps, &mut next);
-            std::mem::swap(&mut cells, &mut next);
-            states.insert(print, i + 1);
-            if (i + 1) % CHECKPOINT == 0 {
-                marks.push((i + 1, cells.clone()));
-            }
+/// The cells every [`CHECKPOINT`] moves along `seq` from `start`, with their positions.
+fn checkpoints<const D: usize>(
+    world: &CellWorld<D>,
+    start: &[u32],
+    seq: &[u8],
+    stamps: &mut Stamps,
+) -> Vec<(usize, Vec<u32>)> {
+    let mut out = vec![(0, start.to_vec())];
+    let mut cells = start.to_vec();
+    let mut next = Vec::with_capacity(cells.len());
+    for (i, &m) in seq.iter().enumerate() {
+        advance(world, &cells, m as usize, stamps, &mut next);
+        std::mem::swap(&mut cells, &mut next);
+        if (i + 1) % CHECKPOINT == 0 {
+            out.push((i + 1, cells.clone()));
         }
-        all_in(&cells).then_some(Self { marks, states })
     }
+    out
 }
 
-/// Where the moves of an edited sequence start: from `seq`'s checkpoint `mark`,
-/// leaving `seq` after their first `after` moves. From then on, a state that `seq`
-/// passes through later is followed by `seq`'s own moves from there, which are known
-/// to end (the same state, the same moves): the edited sequence *rejoins* it.
-#[derive(Clone, Copy)]
-struct Departure<'a> {
-    trace: &'a Trace,
-    seq: &'a [u8],
-    mark: usize,
-    after: usize,
-}
-
-/// `moves` from the checkpoint of `from` made complete: cut where every robot is in
-/// the target, or where they rejoin the sequence they edit, or followed by the escort
-/// rollout for the robots they leave outside; `None` when the whole cannot end within
-/// `cap` moves.
+/// `moves` from the cells `start` made complete: cut where every robot is in the
+/// target, or followed by the escort rollout for the robots they leave outside;
+/// `None` when the whole cannot end within `cap` moves.
 fn complete<const D: usize>(
     world: &CellWorld<D>,
     pairs: Option<&PairSteps>,
-    from: Departure<'_>,
+    start: &[u32],
     moves: impl Iterator<Item = u8>,
     cap: usize,
     stamps: &mut Stamps,
     deadline: Option<Instant>,
 ) -> Option<Vec<u8>> {
-    let (base, start) = &from.trace.marks[from.mark];
-    let mut cells = start.clone();
+    let mut cells = start.to_vec();
     let mut next = Vec::with_capacity(cells.len());
     let mut out = Vec::new();
     for m in moves {
@@ -306,20 +252,8 @@ fn complete<const D: usize>(
             return None;
         }
         out.push(m);
-        let print = advance_print(world, &cells, m as usize, stamps, &mut next);
+        advance(world, &cells, m as usize, stamps, &mut next);
         std::mem::swap(&mut cells, &mut next);
-        if out.len() > from.after
-            && let Some(&q) = from.trace.states.get(&print)
-            && q > base + out.len()
-        {
-            // `seq` gets here later than this sequence does.
-            let left = &from.seq[q..];
-            if out.len() + left.len() > cap {
-                return None;
-            }
-            out.extend_from_slice(left);
-            return Some(out);
-        }
     }
     let rest = escort_rollout(
         world,
@@ -418,75 +352,6 @@ mod tests {
             seq
         };
         assert_eq!(polished(1), polished(3));
-    }
-
-    /// The cells after the moves `seq` from `cells`, sorted.
-    fn state_after(world: &CellWorld<2>, cells: &[u32], seq: &[u8]) -> Vec<u32> {
-        let mut stamps = Stamps::new(world.cells());
-        let (mut cells, mut next) = (cells.to_vec(), Vec::new());
-        for &m in seq {
-            advance_print(world, &cells, m as usize, &mut stamps, &mut next);
-            std::mem::swap(&mut cells, &mut next);
-        }
-        cells.sort_unstable();
-        cells
-    }
-
-    #[test]
-    fn a_trace_is_only_made_of_a_sequence_that_ends_at_its_last_move() {
-        let (world, cells) = world();
-        let mut stamps = Stamps::new(world.cells());
-        let seq = escort_rollout(&world, None, &cells, usize::MAX, &mut stamps, None).unwrap();
-        let trace = Trace::of(&world, &cells, &seq, &mut stamps).unwrap();
-        assert_eq!(trace.marks.len(), seq.len() / CHECKPOINT + 1);
-        assert_eq!(trace.states.get(&fingerprint(&cells)), Some(&0));
-        // Too short, or going on after every robot is in.
-        assert!(Trace::of(&world, &cells, &seq[..seq.len() - 1], &mut stamps).is_none());
-        let longer = [&seq[..], &seq[seq.len() - 1..]].concat();
-        assert!(Trace::of(&world, &cells, &longer, &mut stamps).is_none());
-        // The fingerprint does not depend on the order of the cells.
-        let mut reversed = cells.clone();
-        reversed.reverse();
-        assert_eq!(fingerprint(&reversed), fingerprint(&cells));
-        assert_ne!(fingerprint(&cells[1..]), fingerprint(&cells));
-    }
-
-    #[test]
-    fn an_edit_that_reaches_a_later_state_of_the_sequence_follows_it_from_there() {
-        let (world, cells) = world();
-        let mut stamps = Stamps::new(world.cells());
-        let seq = escort_rollout(&world, None, &cells, usize::MAX, &mut stamps, None).unwrap();
-        // A place `k` and a move `m` whose opposite undoes it there.
-        let (k, m) = (0..seq.len())
-            .flat_map(|k| (0..8u8).map(move |m| (k, m)))
-            .find(|&(k, m)| {
-                let back = [&seq[..k], &[m, (m + 4) % 8]].concat();
-                state_after(&world, &cells, &back) == state_after(&world, &cells, &seq[..k])
-            })
-            .expect("a move undone by its opposite");
-        let n = (m + 4) % 8;
-        // The sequence with that detour made twice: it still ends at its last move.
-        let detours = [&seq[..k], &[m, n, m, n], &seq[k..]].concat();
-        let trace = Trace::of(&world, &cells, &detours, &mut stamps).unwrap();
-        // Moves that leave it after `k` and reach, in one move, the state it has
-        // after `k + 3`: they go on with its moves from there, two fewer in all.
-        let from = Departure {
-            trace: &trace,
-            seq: &detours,
-            mark: 0,
-            after: k,
-        };
-        let moves = || seq[..k].iter().copied().chain([m]);
-        let cap = detours.len() - 1;
-        let done = complete(&world, None, from, moves(), cap, &mut stamps, None);
-        assert_eq!(done.unwrap(), [&seq[..k], &[m, n], &seq[k..]].concat());
-        // Without rejoining, the escort rollout finishes them otherwise.
-        let apart = Departure {
-            after: usize::MAX,
-            ..from
-        };
-        let own = complete(&world, None, apart, moves(), cap, &mut stamps, None);
-        assert_ne!(own, Some([&seq[..k], &[m, n], &seq[k..]].concat()));
     }
 
     #[test]
