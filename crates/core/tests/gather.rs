@@ -471,4 +471,13 @@ fn polishing_in_lineages_gathers_and_repeats_on_any_thread_count() {
         })
         .is_err()
     );
+    for slack in [-0.1, 1.5, f64::NAN, f64::INFINITY] {
+        let err = Gather::<2>::new(GatherParams {
+            polish_slack: slack,
+            ..GatherParams::default()
+        })
+        .err()
+        .unwrap_or_else(|| panic!("polish_slack {slack} accepted"));
+        assert!(err.to_string().contains("polish_slack"), "{err}");
+    }
 }

@@ -22,8 +22,9 @@
 //! within 32 times the lower bound the first sequence is DSP's, which always ends.
 //!
 //! In the grid world the kept sequence is also *polished* at every step (see the
-//! `polish` module): a local search edits it anywhere, not only at its start, and
-//! keeps an edit when the whole sequence gets shorter. Its work is counted in cell
+//! `polish` module): a local search edits it anywhere, not only at its start, may
+//! take a slightly longer sequence on its way out of a local optimum, and keeps the
+//! shortest whole sequence it meets. Its work is counted in cell
 //! moves, not time, so the plans do not depend on the machine. The first polish
 //! runs several local searches with their own random edits from the same sequence
 //! and keeps the better half after each round (successive halving): local search
@@ -98,6 +99,13 @@ pub struct GatherParams {
     /// ends in different places from different edits; keeping the best of several
     /// is worth more than polishing one for longer. Not under a time budget.
     pub polish_lineages: usize,
+    /// How far the polish may climb out of a local optimum: an edit is taken when
+    /// it leaves the sequence at most `polish_slack` times the shortest length found
+    /// so far, scaled by the share of the polish's work still left, longer than that
+    /// shortest (threshold accepting); the shortest sequence found is what is kept,
+    /// so a polish still never makes the kept sequence longer. With 0 only edits no
+    /// longer than the shortest are taken. From 0 to 1.
+    pub polish_slack: f64,
 }
 
 impl Default for GatherParams {
@@ -113,6 +121,7 @@ impl Default for GatherParams {
             polish_first: 4000,
             polish_step: 20,
             polish_lineages: 4,
+            polish_slack: 0.05,
         }
     }
 }
@@ -379,6 +388,13 @@ impl<const D: usize> Gather<D> {
                 name: "polish_lineages",
                 value: 0.0,
                 reason: "must be at least 1",
+            });
+        }
+        if !(0.0..=1.0).contains(&params.polish_slack) {
+            return Err(CoreError::InvalidParameter {
+                name: "polish_slack",
+                value: params.polish_slack,
+                reason: "must be a number from 0 to 1",
             });
         }
         if params.commit_divisor == 0 {
@@ -659,6 +675,7 @@ impl<const D: usize> Gather<D> {
             &occ.cells,
             &mut self.kept,
             millions.saturating_mul(1_000_000),
+            self.params.polish_slack,
             deadline,
         );
     }
@@ -688,7 +705,15 @@ impl<const D: usize> Gather<D> {
             .collect();
         loop {
             for (_, polisher, kept) in &mut alive {
-                polisher.polish(world, pairs, &occ.cells, kept, work, None);
+                polisher.polish(
+                    world,
+                    pairs,
+                    &occ.cells,
+                    kept,
+                    work,
+                    self.params.polish_slack,
+                    None,
+                );
             }
             if alive.len() == 1 {
                 break;

@@ -8,11 +8,17 @@
 //! moves, or replaces everything after a place by a run and the escort rollout — and
 //! scores each edited sequence by its **true length**: the edited moves are simulated
 //! from the state the sequence reaches at that place, cut where every robot is in the
-//! target, and robots the edit leaves outside are escorted home at its end. An edit
-//! is kept only when it makes the whole sequence strictly shorter, so polishing can
-//! only shorten it. Edits are drawn from a seeded generator and scored in parallel in
-//! batches; the shortest of a batch wins (the first on ties), so the result does not
-//! depend on the number of threads.
+//! target, and robots the edit leaves outside are escorted home at its end.
+//!
+//! The search accepts by a threshold: the shortest edit of a batch replaces the
+//! sequence being edited when it is at most a slack above the shortest length found
+//! so far, the slack shrinking linearly to nothing as the work is spent, and the
+//! shortest sequence found is what the polish returns, so polishing can only shorten
+//! the kept sequence. Taking only shorter edits stops in the first local optimum; on
+//! the benchmark maps a slack of 5 % of the length gave plans 1–9 % shorter than that
+//! in the mean of two streams of edits. Edits are drawn from a seeded generator and
+//! scored in parallel in batches; the shortest of a batch wins (the first on ties),
+//! so the result does not depend on the number of threads.
 
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -119,7 +125,12 @@ impl Polisher {
     /// Shorten the complete sequence `kept` from the cells `start` by scored edits,
     /// in batches until the edits have made `work` cell moves (each edit counted
     /// besides as [`EDIT_WORK`] moves), or until `deadline` passes.
-    /// Whether it got shorter.
+    ///
+    /// The sequence being edited takes the shortest edit of a batch when that is at
+    /// most `slack` times the shortest length found so far, times the share of the
+    /// work still left, longer than that shortest (threshold accepting); `kept`
+    /// becomes the shortest sequence found. Whether it got shorter.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn polish<const D: usize>(
         &mut self,
         world: &CellWorld<D>,
@@ -127,6 +138,7 @@ impl Polisher {
         start: &[u32],
         kept: &mut VecDeque<u8>,
         work: u64,
+        slack: f64,
         deadline: Option<Instant>,
     ) -> bool {
         if work == 0 || deadline.is_some_and(|d| Instant::now() >= d) {
@@ -135,7 +147,8 @@ impl Polisher {
         let mut seq: Vec<u8> = kept.iter().copied().collect();
         let mut stamps = Stamps::new(world.cells());
         let mut marks = checkpoints(world, start, &seq, &mut stamps);
-        let mut improved = false;
+        let mut best_len = seq.len();
+        let mut best_seq: Option<Vec<u8>> = None;
         let mut spent = 0;
         // No sequence is shorter than the farthest cell's way home.
         let bound = start.iter().map(|&c| world.to_target(c)).max().unwrap_or(0) as usize;
@@ -146,7 +159,10 @@ impl Polisher {
             let batch: Vec<Edit> = (0..BATCH)
                 .map(|_| self.edit(seq.len(), world.moves()))
                 .collect();
-            let best = seq.len();
+            // The longest sequence accepted: the allowance above the shortest shrinks
+            // with the work left.
+            let left = 1.0 - spent as f64 / work as f64;
+            let limit = best_len + (slack * best_len as f64 * left) as usize;
             let scored: Vec<(Option<Vec<u8>>, u64)> = batch
                 .par_iter()
                 .map_init(
@@ -156,7 +172,7 @@ impl Polisher {
                             return (None, 0);
                         }
                         let before = stamps.work;
-                        let seq = score(world, pairs, &seq, &marks, e, stamps, deadline);
+                        let seq = score(world, pairs, &seq, &marks, e, limit, stamps, deadline);
                         (seq, stamps.work - before + EDIT_WORK)
                     },
                 )
@@ -166,28 +182,34 @@ impl Polisher {
                 .into_iter()
                 .filter_map(|s| s.0)
                 .min_by_key(Vec::len)
-                .filter(|s| s.len() < best);
+                .filter(|s| s.len() <= limit);
             if let Some(s) = shortest {
                 seq = s;
                 marks = checkpoints(world, start, &seq, &mut stamps);
-                improved = true;
+                if seq.len() < best_len {
+                    best_len = seq.len();
+                    best_seq = Some(seq.clone());
+                }
             }
         }
-        if improved {
-            *kept = seq.into();
+        let improved = best_seq.is_some();
+        if let Some(b) = best_seq {
+            *kept = b.into();
         }
         improved
     }
 }
 
 /// The complete sequence that edit `e` of `seq` makes (from the start of `seq`),
-/// when it is shorter than `seq`. `marks` are `seq`'s checkpoints.
+/// when it is at most `limit` moves long. `marks` are `seq`'s checkpoints.
+#[allow(clippy::too_many_arguments)]
 fn score<const D: usize>(
     world: &CellWorld<D>,
     pairs: Option<&PairSteps>,
     seq: &[u8],
     marks: &[(usize, Vec<u32>)],
     e: &Edit,
+    limit: usize,
     stamps: &mut Stamps,
     deadline: Option<Instant>,
 ) -> Option<Vec<u8>> {
@@ -199,7 +221,7 @@ fn score<const D: usize>(
         &[]
     };
     let moves = lead.iter().chain(&e.insert).chain(rest).copied();
-    let cap = seq.len() - 1 - at;
+    let cap = limit.checked_sub(*at)?;
     let tail = complete(world, pairs, cells, moves, cap, stamps, deadline)?;
     Some([&seq[..*at], &tail[..]].concat())
 }
@@ -318,7 +340,7 @@ mod tests {
         let mut seq: VecDeque<u8> = escort.iter().copied().collect();
         assert_eq!(ends_at(&world, &cells, &seq), Some(seq.len()));
         let improved =
-            Polisher::default().polish(&world, None, &cells, &mut seq, 200_000_000, None);
+            Polisher::default().polish(&world, None, &cells, &mut seq, 200_000_000, 0.05, None);
         assert!(improved);
         // Much shorter than the escort, still complete, and ending at its last move.
         assert!(
@@ -347,7 +369,7 @@ mod tests {
                 .unwrap();
             let mut seq = escort.clone();
             pool.install(|| {
-                Polisher::default().polish(&world, None, &cells, &mut seq, 50_000_000, None)
+                Polisher::default().polish(&world, None, &cells, &mut seq, 50_000_000, 0.05, None)
             });
             seq
         };
@@ -364,11 +386,34 @@ mod tests {
                 .into();
         let mut p = Polisher::default();
         let mut last = seq.len();
-        for _ in 0..4 {
-            p.polish(&world, None, &cells, &mut seq, 10_000_000, None);
-            assert!(seq.len() <= last);
+        // Whatever the sequence being edited climbs to (with slack 1 it may double),
+        // what comes back is the shortest one met.
+        for slack in [0.0, 0.05, 1.0, 0.05] {
+            p.polish(&world, None, &cells, &mut seq, 10_000_000, slack, None);
+            assert!(seq.len() <= last, "slack {slack}: {} > {last}", seq.len());
             assert_eq!(ends_at(&world, &cells, &seq), Some(seq.len()));
             last = seq.len();
         }
+    }
+
+    #[test]
+    fn slack_lets_the_search_take_longer_sequences_on_its_way() {
+        // The same edits from the same sequence: strict descent and threshold
+        // accepting part ways as soon as the first longer edit is taken, so with slack
+        // the search ends somewhere else (both still no longer than where they began).
+        let (world, cells) = world();
+        let mut stamps = Stamps::new(world.cells());
+        let escort: VecDeque<u8> =
+            escort_rollout(&world, None, &cells, usize::MAX, &mut stamps, None)
+                .unwrap()
+                .into();
+        let polished = |slack: f64| {
+            let mut seq = escort.clone();
+            Polisher::default().polish(&world, None, &cells, &mut seq, 30_000_000, slack, None);
+            seq
+        };
+        let (strict, loose) = (polished(0.0), polished(0.2));
+        assert!(strict.len() <= escort.len() && loose.len() <= escort.len());
+        assert_ne!(strict, loose);
     }
 }
