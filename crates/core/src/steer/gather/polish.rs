@@ -15,8 +15,8 @@
 //! so far, the slack shrinking linearly to nothing as the work is spent, and the
 //! shortest sequence found is what the polish returns, so polishing can only shorten
 //! the kept sequence. Taking only shorter edits stops in the first local optimum; on
-//! the benchmark maps a slack of 5 % of the length gave plans 1–9 % shorter than that
-//! in the mean of two streams of edits. Edits are drawn from a seeded generator and
+//! the eight benchmark maps a slack of 5 % of the length made the plans 1.4 % shorter
+//! in all (from 14 % shorter to 5 % longer, the smaller maps gaining). Edits are drawn from a seeded generator and
 //! scored in parallel in batches; the shortest of a batch wins (the first on ties),
 //! so the result does not depend on the number of threads.
 
