@@ -124,8 +124,8 @@ impl<const D: usize> FieldSolver<D> {
                 Stencil::biharmonic(),
                 3,
                 Smoothing {
-                    degree: 2,
-                    ratio: 6.0,
+                    degree: 1,
+                    ratio: 4.0,
                     cycles: 2,
                 },
             ),

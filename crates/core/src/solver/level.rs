@@ -2,6 +2,7 @@
 
 use rayon::prelude::*;
 
+use super::simd::simd;
 use super::stencil::Stencil;
 use crate::layout::Layout;
 
@@ -36,6 +37,59 @@ pub(crate) struct Stored {
     /// Per padded node, the class of its stencil row: nodes of one class have the
     /// same coefficients, bit for bit (`u32::MAX` away from the unknowns).
     pub classes: Vec<u32>,
+    /// The most common full stencil row, as `(a(i, i + o), a(i, i − o))` for each
+    /// stored entry (the centre twice), widened to f64.
+    pub uniform: Vec<(f64, f64)>,
+    /// Per padded node: its row is [`Stored::uniform`], bit for bit (both halves).
+    /// Blocks of such nodes are applied with the coefficients as constants, which
+    /// reads no coefficients from memory.
+    pub plain: Vec<bool>,
+}
+
+impl Stored {
+    /// Find the most common stencil row (that of the most common class, taking its
+    /// first node's lower half) and the nodes of `mask` whose whole row is it; sets
+    /// [`Stored::uniform`] and [`Stored::plain`].
+    pub(crate) fn find_uniform(&mut self, mask: &[bool]) {
+        let len = mask.len();
+        let mut counts: rustc_hash::FxHashMap<u32, usize> = Default::default();
+        for (&c, _) in self.classes.iter().zip(mask).filter(|&(_, &m)| m) {
+            *counts.entry(c).or_default() += 1;
+        }
+        // The most common class, the smallest on ties (the same on every run).
+        let Some((top, _)) = counts
+            .into_iter()
+            .max_by_key(|&(c, n)| (n, std::cmp::Reverse(c)))
+        else {
+            self.uniform.clear();
+            self.plain = vec![false; len];
+            return;
+        };
+        let first = (0..len)
+            .find(|&i| mask[i] && self.classes[i] == top)
+            .expect("a node of the class");
+        let (coefs, offsets) = (&self.coefs, &self.offsets);
+        let lower = |i: usize, k: usize| coefs[k * len + (i as isize - offsets[k]) as usize];
+        self.uniform = (0..offsets.len())
+            .map(|k| {
+                let upper = coefs[k * len + first];
+                (
+                    f64::from(upper),
+                    f64::from(if k == 0 { upper } else { lower(first, k) }),
+                )
+            })
+            .collect();
+        let uniform = &self.uniform;
+        self.plain = (0..len)
+            .into_par_iter()
+            .map(|i| {
+                mask[i]
+                    && self.classes[i] == top
+                    && (1..offsets.len())
+                        .all(|k| f64::from(lower(i, k)).to_bits() == uniform[k].1.to_bits())
+            })
+            .collect();
+    }
 }
 
 /// A symmetric positive definite operator on the unknowns `mask` of `layout`. Every
@@ -135,8 +189,10 @@ impl<const D: usize> Level<D> {
     /// Row by row: `y = A x` and then `finish` on each active row (rows without
     /// unknowns are cleared; the padding columns are never written); returns
     /// `row_value(x row, y row)` of every row (0 for inactive ones), in row order.
-    /// Each stencil entry is a contiguous multiply-add over the row, which the
-    /// compiler vectorises; the row stays in the first-level cache until finished.
+    /// The row is computed [`BLOCK`] nodes at a time, each stencil entry a
+    /// contiguous multiply-add over the block that the compiler vectorises (with
+    /// AVX2 where the CPU has it, see [`super::simd`]); the row stays in the
+    /// first-level cache until finished.
     fn rows(
         &self,
         x: &[f64],
@@ -165,33 +221,19 @@ impl<const D: usize> Level<D> {
                     x: &x[base..base + w],
                     finish: finish.row(base, w),
                 };
-                match &self.coefs {
-                    Coefs::Const(c) => {
-                        let starts = self.offsets.iter().map(|&o| (base as isize + o) as usize);
-                        const_row(c, starts, x, yr, &row);
-                    }
-                    Coefs::Stored(st) => {
-                        // The centre, then each stored entry and its mirror.
-                        let c0 = &st.coefs[base..base + w];
-                        for ((y, &xv), &cv) in yr.iter_mut().zip(&x[base..base + w]).zip(c0) {
-                            *y = f64::from(cv) * xv;
+                simd!(|| {
+                    match &self.coefs {
+                        Coefs::Const(c) => {
+                            let starts = self.offsets.iter().map(|&o| (base as isize + o) as usize);
+                            const_row(c, starts, x, yr, &row);
                         }
-                        for (k, &o) in st.offsets.iter().enumerate().skip(1) {
-                            let (up, down) =
-                                ((base as isize + o) as usize, (base as isize - o) as usize);
-                            let cs = &st.coefs[k * len + base..k * len + base + w];
-                            let cm = &st.coefs[k * len + down..k * len + down + w];
-                            let (xu, xd) = (&x[up..up + w], &x[down..down + w]);
-                            for ((((y, &a), &b), &u), &d) in
-                                yr.iter_mut().zip(cs).zip(cm).zip(xu).zip(xd)
-                            {
-                                *y += f64::from(a) * u + f64::from(b) * d;
-                            }
+                        Coefs::Stored(st) => {
+                            stored_row(st, base, len, x, yr);
+                            row.finish_all(yr);
                         }
-                        row.finish_all(yr);
                     }
-                }
-                row_value(&x[base..base + w], yr)
+                    row_value(&x[base..base + w], yr)
+                })
             })
             .collect()
     }
@@ -354,7 +396,7 @@ impl Scratch {
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.par_chunks(CHUNK)
         .zip(b.par_chunks(CHUNK))
-        .map(|(x, y)| lanes_dot(x, y))
+        .map(|(x, y)| simd!(|| lanes_dot(x, y)))
         .collect::<Vec<f64>>()
         .iter()
         .sum()
@@ -365,6 +407,7 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// still depends only on the chunking, never on the threads.
 const LANES: usize = 4;
 
+#[inline(always)]
 fn lanes_total(acc: [f64; LANES]) -> f64 {
     (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
@@ -377,32 +420,34 @@ pub(crate) fn cg_update(x: &mut [f64], r: &mut [f64], p: &[f64], ap: &[f64], alp
         .zip(p.par_chunks(CHUNK))
         .zip(ap.par_chunks(CHUNK))
         .map(|(((x, r), p), ap)| {
-            let update = |x: &mut f64, r: &mut f64, p: f64, ap: f64| {
-                *x += alpha * p;
-                *r -= alpha * ap;
-                *r * *r
-            };
-            let mut acc = [0.0f64; LANES];
-            let xs = x.chunks_exact_mut(LANES);
-            let rs = r.chunks_exact_mut(LANES);
-            let (ps, aps) = (p.chunks_exact(LANES), ap.chunks_exact(LANES));
-            let mut tail = 0.0;
-            for (((x, r), &p), &ap) in xs
-                .into_remainder()
-                .iter_mut()
-                .zip(rs.into_remainder().iter_mut())
-                .zip(ps.remainder())
-                .zip(aps.remainder())
-            {
-                tail += update(x, r, p, ap);
-            }
-            let (xs, rs) = (x.chunks_exact_mut(LANES), r.chunks_exact_mut(LANES));
-            for (((x, r), p), ap) in xs.zip(rs).zip(ps).zip(aps) {
-                for k in 0..LANES {
-                    acc[k] += update(&mut x[k], &mut r[k], p[k], ap[k]);
+            simd!(|| {
+                let update = |x: &mut f64, r: &mut f64, p: f64, ap: f64| {
+                    *x += alpha * p;
+                    *r -= alpha * ap;
+                    *r * *r
+                };
+                let mut acc = [0.0f64; LANES];
+                let xs = x.chunks_exact_mut(LANES);
+                let rs = r.chunks_exact_mut(LANES);
+                let (ps, aps) = (p.chunks_exact(LANES), ap.chunks_exact(LANES));
+                let mut tail = 0.0;
+                for (((x, r), &p), &ap) in xs
+                    .into_remainder()
+                    .iter_mut()
+                    .zip(rs.into_remainder().iter_mut())
+                    .zip(ps.remainder())
+                    .zip(aps.remainder())
+                {
+                    tail += update(x, r, p, ap);
                 }
-            }
-            lanes_total(acc) + tail
+                let (xs, rs) = (x.chunks_exact_mut(LANES), r.chunks_exact_mut(LANES));
+                for (((x, r), p), ap) in xs.zip(rs).zip(ps).zip(aps) {
+                    for k in 0..LANES {
+                        acc[k] += update(&mut x[k], &mut r[k], p[k], ap[k]);
+                    }
+                }
+                lanes_total(acc) + tail
+            })
         })
         .collect::<Vec<f64>>()
         .iter()
@@ -443,7 +488,7 @@ struct RowFinish<'a> {
 
 impl RowFinish<'_> {
     /// `y_j ← finish(A x)_j` on the row, 0 off the unknowns.
-    #[inline]
+    #[inline(always)]
     fn finish_all(&self, y: &mut [f64]) {
         self.each(y, |_, ax| ax);
     }
@@ -487,32 +532,133 @@ impl RowFinish<'_> {
     }
 }
 
-/// `y = finish(Σ_e c_e x[start_e ..])` over one row, one stencil entry at a time:
-/// each entry is a contiguous multiply-add over the row, which the compiler
-/// vectorises (the row stays in the first-level cache).
+/// Nodes of a row computed together in registers by the row kernels: every stencil
+/// entry is a multiply-add over the block, which the compiler vectorises, and the
+/// block's sums stay in registers until all entries are in (one store per node
+/// instead of one per entry).
+const BLOCK: usize = 16;
+
+/// `y = finish(Σ_e c_e x[start_e ..])` over one row: the entries in order for each
+/// node (so the same sums, bit for bit, as one pass per entry), [`BLOCK`] nodes at a
+/// time.
+#[inline(always)]
 fn const_row(
     c: &[f64],
-    starts: impl Iterator<Item = usize>,
+    starts: impl Iterator<Item = usize> + Clone,
     x: &[f64],
     y: &mut [f64],
     row: &RowFinish<'_>,
 ) {
     let w = y.len();
-    let mut starts = starts.zip(c);
-    if let Some((s, &c)) = starts.next() {
-        for (y, &xv) in y.iter_mut().zip(&x[s..s + w]) {
+    let mut j = 0;
+    while j + BLOCK <= w {
+        let mut acc = [0.0f64; BLOCK];
+        let mut entries = starts.clone().zip(c);
+        if let Some((s, &c)) = entries.next() {
+            let xs: &[f64; BLOCK] = x[s + j..s + j + BLOCK].try_into().expect("a block");
+            for k in 0..BLOCK {
+                acc[k] = c * xs[k];
+            }
+        }
+        for (s, &c) in entries {
+            let xs: &[f64; BLOCK] = x[s + j..s + j + BLOCK].try_into().expect("a block");
+            for k in 0..BLOCK {
+                acc[k] += c * xs[k];
+            }
+        }
+        y[j..j + BLOCK].copy_from_slice(&acc);
+        j += BLOCK;
+    }
+    // The rest of the row, one entry at a time.
+    let tail = &mut y[j..];
+    let mut entries = starts.zip(c);
+    if let Some((s, &c)) = entries.next() {
+        for (y, &xv) in tail.iter_mut().zip(&x[s + j..]) {
             *y = c * xv;
         }
     }
-    for (s, &c) in starts {
-        for (y, &xv) in y.iter_mut().zip(&x[s..s + w]) {
+    for (s, &c) in entries {
+        for (y, &xv) in tail.iter_mut().zip(&x[s + j..]) {
             *y += c * xv;
         }
     }
     row.finish_all(y);
 }
 
+/// `y = A x` over the row from padded node `base` (`y.len()` nodes) for stored
+/// coefficients: the centre, then each stored entry and its mirror, [`BLOCK`] nodes
+/// at a time (the same sums, bit for bit, as one pass per entry).
+#[inline(always)]
+fn stored_row(st: &Stored, base: usize, len: usize, x: &[f64], y: &mut [f64]) {
+    let w = y.len();
+    let node = |k: usize, j: usize, o: isize| k * len + (base as isize + o) as usize + j;
+    let mut j = 0;
+    while j + BLOCK <= w {
+        let mut acc = [0.0f64; BLOCK];
+        if st.plain[base + j..base + j + BLOCK].iter().all(|&p| p) {
+            // Every node of the block has the common row: the same sums with the
+            // coefficients as constants.
+            let x0: &[f64; BLOCK] = x[base + j..base + j + BLOCK].try_into().expect("a block");
+            let c0 = st.uniform[0].0;
+            for k in 0..BLOCK {
+                acc[k] = c0 * x0[k];
+            }
+            for (&o, &(a, b)) in st.offsets.iter().zip(&st.uniform).skip(1) {
+                let (xu, xd) = (node(0, j, o), node(0, j, -o));
+                let u: &[f64; BLOCK] = x[xu..xu + BLOCK].try_into().expect("a block");
+                let d: &[f64; BLOCK] = x[xd..xd + BLOCK].try_into().expect("a block");
+                for k in 0..BLOCK {
+                    acc[k] += a * u[k] + b * d[k];
+                }
+            }
+            y[j..j + BLOCK].copy_from_slice(&acc);
+            j += BLOCK;
+            continue;
+        }
+        let c0: &[f32; BLOCK] = st.coefs[base + j..base + j + BLOCK]
+            .try_into()
+            .expect("a block");
+        let x0: &[f64; BLOCK] = x[base + j..base + j + BLOCK].try_into().expect("a block");
+        for k in 0..BLOCK {
+            acc[k] = f64::from(c0[k]) * x0[k];
+        }
+        for (e, &o) in st.offsets.iter().enumerate().skip(1) {
+            let (cu, cd) = (node(e, j, 0), node(e, j, -o));
+            let (xu, xd) = (node(0, j, o), node(0, j, -o));
+            let a: &[f32; BLOCK] = st.coefs[cu..cu + BLOCK].try_into().expect("a block");
+            let b: &[f32; BLOCK] = st.coefs[cd..cd + BLOCK].try_into().expect("a block");
+            let u: &[f64; BLOCK] = x[xu..xu + BLOCK].try_into().expect("a block");
+            let d: &[f64; BLOCK] = x[xd..xd + BLOCK].try_into().expect("a block");
+            for k in 0..BLOCK {
+                acc[k] += f64::from(a[k]) * u[k] + f64::from(b[k]) * d[k];
+            }
+        }
+        y[j..j + BLOCK].copy_from_slice(&acc);
+        j += BLOCK;
+    }
+    // The rest of the row, one entry at a time.
+    let tail = &mut y[j..];
+    for ((y, &xv), &cv) in tail
+        .iter_mut()
+        .zip(&x[base + j..])
+        .zip(&st.coefs[base + j..])
+    {
+        *y = f64::from(cv) * xv;
+    }
+    for (e, &o) in st.offsets.iter().enumerate().skip(1) {
+        let (cu, cd) = (node(e, j, 0), node(e, j, -o));
+        let (xu, xd) = (node(0, j, o), node(0, j, -o));
+        let n = tail.len();
+        let (cs, cm) = (&st.coefs[cu..cu + n], &st.coefs[cd..cd + n]);
+        let (us, ds) = (&x[xu..xu + n], &x[xd..xd + n]);
+        for ((((y, &a), &b), &u), &d) in tail.iter_mut().zip(cs).zip(cm).zip(us).zip(ds) {
+            *y += f64::from(a) * u + f64::from(b) * d;
+        }
+    }
+}
+
 /// `Σ x_j y_j` in [`LANES`] partial sums.
+#[inline(always)]
 fn lanes_dot(x: &[f64], y: &[f64]) -> f64 {
     let mut acc = [0.0f64; LANES];
     let (xs, ys) = (x.chunks_exact(LANES), y.chunks_exact(LANES));
@@ -536,8 +682,10 @@ fn scale_dot(a: &mut [f64], d: &[f64]) -> f64 {
     a.par_chunks_mut(CHUNK)
         .zip(d.par_chunks(CHUNK))
         .map(|(a, d)| {
-            a.iter_mut().zip(d).for_each(|(a, &d)| *a *= d);
-            lanes_dot(a, a)
+            simd!(|| {
+                a.iter_mut().zip(d).for_each(|(a, &d)| *a *= d);
+                lanes_dot(a, a)
+            })
         })
         .collect::<Vec<f64>>()
         .iter()
@@ -548,7 +696,7 @@ fn scale_dot(a: &mut [f64], d: &[f64]) -> f64 {
 pub(crate) fn zip1(a: &mut [f64], b: &[f64], f: impl Fn(&mut f64, f64) + Sync) {
     a.par_chunks_mut(CHUNK)
         .zip(b.par_chunks(CHUNK))
-        .for_each(|(a, b)| a.iter_mut().zip(b).for_each(|(a, &b)| f(a, b)));
+        .for_each(|(a, b)| simd!(|| a.iter_mut().zip(b).for_each(|(a, &b)| f(a, b))));
 }
 
 /// D⁻¹ of a level ([`Level::diagonal`]).
@@ -582,14 +730,18 @@ pub(crate) fn zip2(
     let chunks = a.par_chunks_mut(CHUNK).zip(b.par_chunks(CHUNK));
     match dinv {
         Diagonal::Uniform(c) => chunks.for_each(|(a, b)| {
-            for (a, &b) in a.iter_mut().zip(b) {
-                f(a, b, c);
-            }
+            simd!(|| {
+                for (a, &b) in a.iter_mut().zip(b) {
+                    f(a, b, c);
+                }
+            })
         }),
         Diagonal::Nodes(c) => chunks.zip(c.par_chunks(CHUNK)).for_each(|((a, b), c)| {
-            for ((a, &b), &c) in a.iter_mut().zip(b).zip(c) {
-                f(a, b, c);
-            }
+            simd!(|| {
+                for ((a, &b), &c) in a.iter_mut().zip(b).zip(c) {
+                    f(a, b, c);
+                }
+            })
         }),
     }
 }
@@ -608,16 +760,20 @@ pub(crate) fn zip3(
         .zip(c.par_chunks(CHUNK));
     match dinv {
         Diagonal::Uniform(d) => chunks.for_each(|((a, b), c)| {
-            for ((a, b), &c) in a.iter_mut().zip(b.iter_mut()).zip(c) {
-                f(a, b, c, d);
-            }
+            simd!(|| {
+                for ((a, b), &c) in a.iter_mut().zip(b.iter_mut()).zip(c) {
+                    f(a, b, c, d);
+                }
+            })
         }),
         Diagonal::Nodes(d) => chunks
             .zip(d.par_chunks(CHUNK))
             .for_each(|(((a, b), c), d)| {
-                for (((a, b), &c), &d) in a.iter_mut().zip(b.iter_mut()).zip(c).zip(d) {
-                    f(a, b, c, d);
-                }
+                simd!(|| {
+                    for (((a, b), &c), &d) in a.iter_mut().zip(b.iter_mut()).zip(c).zip(d) {
+                        f(a, b, c, d);
+                    }
+                })
             }),
     }
 }
@@ -638,22 +794,26 @@ pub(crate) fn zip4(
         .zip(d.par_chunks(CHUNK));
     match dinv {
         Diagonal::Uniform(e) => chunks.for_each(|(((a, b), c), d)| {
-            for (((a, b), c), &d) in a.iter_mut().zip(b.iter_mut()).zip(c.iter_mut()).zip(d) {
-                f(a, b, c, d, e);
-            }
+            simd!(|| {
+                for (((a, b), c), &d) in a.iter_mut().zip(b.iter_mut()).zip(c.iter_mut()).zip(d) {
+                    f(a, b, c, d, e);
+                }
+            })
         }),
         Diagonal::Nodes(e) => chunks
             .zip(e.par_chunks(CHUNK))
             .for_each(|((((a, b), c), d), e)| {
-                for ((((a, b), c), &d), &e) in a
-                    .iter_mut()
-                    .zip(b.iter_mut())
-                    .zip(c.iter_mut())
-                    .zip(d)
-                    .zip(e)
-                {
-                    f(a, b, c, d, e);
-                }
+                simd!(|| {
+                    for ((((a, b), c), &d), &e) in a
+                        .iter_mut()
+                        .zip(b.iter_mut())
+                        .zip(c.iter_mut())
+                        .zip(d)
+                        .zip(e)
+                    {
+                        f(a, b, c, d, e);
+                    }
+                })
             }),
     }
 }

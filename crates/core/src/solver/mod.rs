@@ -4,4 +4,5 @@
 pub(crate) mod direct;
 pub(crate) mod level;
 pub(crate) mod multigrid;
+pub(crate) mod simd;
 pub mod stencil;

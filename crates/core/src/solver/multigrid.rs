@@ -22,6 +22,7 @@ use rustc_hash::FxHashMap;
 
 use super::direct::DirectSolver;
 use super::level::{Coefs, Level, Scratch, Stored, active_rows, cg_update, dot, min_rows, zip1};
+use super::simd::simd;
 use crate::error::CoreError;
 use crate::layout::{Layout, box_offsets};
 
@@ -345,18 +346,21 @@ fn restrict<const D: usize>(fine: &Level<D>, coarse: &Level<D>, rf: &[f64], bc: 
             let Some(c) = cl.interior_row(q) else { return };
             let out = &mut row[pad..pad + w];
             out.fill(0.0);
-            for (fbase, wr) in restriction_rows(&fine.layout, c) {
-                // Fine nodes 2·xi − 1 ..= 2·xi + 1 of this row for every coarse xi.
-                let f = &rf[fbase - 1..fbase + 2 * w];
-                for (xi, o) in out.iter_mut().enumerate() {
-                    let t = &f[2 * xi..2 * xi + 3];
-                    *o += wr * (0.5 * t[0] + t[1] + 0.5 * t[2]);
-                }
-            }
             let m = &coarse.mask[q * rl + pad..q * rl + pad + w];
-            for (o, &m) in out.iter_mut().zip(m) {
-                *o = if m { *o } else { 0.0 };
-            }
+            let rows = restriction_rows(&fine.layout, c);
+            simd!(|| {
+                for (fbase, wr) in rows {
+                    // Fine nodes 2·xi − 1 ..= 2·xi + 1 of this row for every coarse xi.
+                    let f = &rf[fbase - 1..fbase + 2 * w];
+                    for (xi, o) in out.iter_mut().enumerate() {
+                        let t = &f[2 * xi..2 * xi + 3];
+                        *o += wr * (0.5 * t[0] + t[1] + 0.5 * t[2]);
+                    }
+                }
+                for (o, &m) in out.iter_mut().zip(m) {
+                    *o = if m { *o } else { 0.0 };
+                }
+            })
         });
 }
 
@@ -395,24 +399,26 @@ fn prolong_add<const D: usize>(fine: &Level<D>, coarse: &Level<D>, xc: &[f64], x
                     }
                     rows = next;
                 }
-                t.fill(0.0);
-                for (p, wr) in rows {
-                    let b = coarse.layout.index_signed(p);
-                    for (t, &x) in t.iter_mut().zip(&xc[b..b + cw]) {
-                        *t += wr * x;
-                    }
-                }
                 let out = &mut row[pad..pad + w];
                 let m = &fine.mask[q * rl + pad..q * rl + pad + w];
-                for (xi, (o, &m)) in out.iter_mut().zip(m).enumerate() {
-                    let h = xi / 2;
-                    let v = if xi % 2 == 0 {
-                        t[h]
-                    } else {
-                        0.5 * (t[h] + t[h + 1])
-                    };
-                    *o += if m { v } else { 0.0 };
-                }
+                simd!(|| {
+                    t.fill(0.0);
+                    for (p, wr) in rows {
+                        let b = coarse.layout.index_signed(p);
+                        for (t, &x) in t.iter_mut().zip(&xc[b..b + cw]) {
+                            *t += wr * x;
+                        }
+                    }
+                    for (xi, (o, &m)) in out.iter_mut().zip(m).enumerate() {
+                        let h = xi / 2;
+                        let v = if xi % 2 == 0 {
+                            t[h]
+                        } else {
+                            0.5 * (t[h] + t[h + 1])
+                        };
+                        *o += if m { v } else { 0.0 };
+                    }
+                })
             },
         );
 }
@@ -852,12 +858,15 @@ fn stored_level<const D: usize>(
             .map(|i| if mask[i] { i as u32 } else { u32::MAX })
             .collect(),
     };
-    let stored = Stored {
+    let mut stored = Stored {
         offsets: half.iter().map(|&e| coffsets[e]).collect(),
         coefs: by_entry,
         lookup,
         classes,
+        uniform: Vec::new(),
+        plain: Vec::new(),
     };
+    stored.find_uniform(&mask);
     Level {
         unknowns: mask.par_iter().filter(|&&m| m).count(),
         active: active_rows(&cl, &mask),
@@ -893,8 +902,8 @@ mod tests {
 
     /// Coarse levels made pattern by pattern equal those made node by node, for both
     /// operators, on a mask with round obstacles, a thin wall and a ragged edge.
-    #[test]
-    fn stencil_patterns_give_the_node_by_node_coarse_levels() {
+    /// A 181 × 141 mask with round obstacles, a thin wall and a ragged edge.
+    fn ragged_mask() -> (Layout<2>, Vec<bool>) {
         let (w, h) = (181, 141);
         let layout = Layout::new([w, h], 3);
         let mut mask = vec![false; layout.len];
@@ -909,6 +918,88 @@ mod tests {
                 mask[layout.index([x, y])] = !obstacle && x > 1 && y > 1 && x < w - 2;
             }
         }
+        (layout, mask)
+    }
+
+    /// Pseudo-random values on the unknowns of `mask`, zero elsewhere.
+    fn values_on(mask: &[bool]) -> Vec<f64> {
+        (0..mask.len())
+            .map(|i| {
+                let h = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 40;
+                if mask[i] {
+                    h as f64 / (1u64 << 24) as f64 - 0.5
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// The solver's AVX2 path gives the baseline's solve, bit for bit, and blocks of
+    /// coarse nodes with the common stencil row, applied with constant coefficients,
+    /// give the products of their stored coefficients, bit for bit.
+    #[test]
+    fn the_fast_paths_give_the_baseline_bits() {
+        use crate::solver::simd::BASELINE_ONLY;
+        use std::sync::atomic::Ordering;
+        let (layout, mask) = ragged_mask();
+        for (stencil, smoothing) in [
+            (
+                Stencil::laplacian(),
+                Smoothing {
+                    degree: 1,
+                    ratio: 4.0,
+                    cycles: 1,
+                },
+            ),
+            (
+                Stencil::biharmonic(),
+                Smoothing {
+                    degree: 2,
+                    ratio: 6.0,
+                    cycles: 2,
+                },
+            ),
+        ] {
+            let fine = Level::constant(layout.clone(), mask.clone(), &stencil);
+            let hierarchy = Hierarchy::build(&fine, smoothing).unwrap().unwrap();
+            let b = values_on(&mask);
+            let solve = |baseline: bool| {
+                BASELINE_ONLY.store(baseline, Ordering::Relaxed);
+                let mut x = vec![0.0; layout.len];
+                let c = hierarchy.pcg(&fine, &b, &mut x, 1e-10, 100);
+                BASELINE_ONLY.store(false, Ordering::Relaxed);
+                assert!(c.residual <= 1e-10, "{c:?}");
+                x
+            };
+            assert_eq!(bits(&solve(false)), bits(&solve(true)));
+
+            let coarse = &hierarchy.coarse[0];
+            let Coefs::Stored(st) = &coarse.coefs else {
+                panic!("coarse levels store their coefficients");
+            };
+            let plain_blocks = st.plain.chunks(16).filter(|b| b.iter().all(|&p| p)).count();
+            assert!(plain_blocks > 20, "{plain_blocks} blocks of the common row");
+            let mut stored_only = coarse.clone();
+            if let Coefs::Stored(st) = &mut stored_only.coefs {
+                st.plain.fill(false);
+            }
+            let x = values_on(&coarse.mask);
+            let (mut y1, mut y2) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+            coarse.apply(&x, None, &mut y1);
+            stored_only.apply(&x, None, &mut y2);
+            assert_eq!(bits(&y1), bits(&y2));
+            assert!(y1.iter().any(|&v| v != 0.0));
+        }
+    }
+
+    #[test]
+    fn stencil_patterns_give_the_node_by_node_coarse_levels() {
+        let (layout, mask) = ragged_mask();
         for stencil in [Stencil::laplacian(), Stencil::biharmonic()] {
             let mut a = Level::constant(layout.clone(), mask.clone(), &stencil);
             let mut b = a.clone();
