@@ -202,8 +202,8 @@ impl<const D: usize> FieldSolver<D> {
     ///
     /// # Performance
     /// On a 512² map on two idle cores (`swarmsteer bench`, *new target s*, distance
-    /// and directions included): about 45 ms harmonic (5 iterations) and 140 ms
-    /// biharmonic (10), against 55 ms and 290 ms for a full solve.
+    /// and directions included): about 25 ms harmonic (5 iterations) and 60 ms
+    /// biharmonic (11), against 35 ms and 130 ms for a full solve.
     pub fn retarget(&self, previous: &Field<D>, target: &Target<D>) -> Result<Field<D>, CoreError> {
         let warm = (previous.phi.len() == self.grid.layout().len
             && previous.grid.shape() == self.grid.shape())
