@@ -89,8 +89,10 @@ pub struct GatherParams {
     /// A time budget (`control --budget-ms`) cuts it short.
     pub polish_first: u64,
     /// Work of the polisher at every later step, millions of cell moves (the
-    /// default: about 20–40 ms). Not under a time budget (`control --budget-ms`),
-    /// where only the first step polishes, until its deadline.
+    /// default: a whole step takes 37–138 ms on the benchmark maps on two cores;
+    /// 40 million gave 3 % shorter plans than 20 million over the eight benchmark
+    /// maps, 4 % on the four larger). Not under a time budget (`control
+    /// --budget-ms`), where only the first step polishes, until its deadline.
     pub polish_step: u64,
     /// Lineages of the first polish (1: one local search): that many local
     /// searches with their own random edits start from the same sequence and the
@@ -119,7 +121,7 @@ impl Default for GatherParams {
             pause_limit: 4,
             pair_table_mb: 640,
             polish_first: 4000,
-            polish_step: 20,
+            polish_step: 40,
             polish_lineages: 4,
             polish_slack: 0.05,
         }
