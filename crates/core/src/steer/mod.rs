@@ -242,7 +242,7 @@ impl PolicySpec {
     /// This policy for a live, interactive run (the browser viewer), where one step
     /// may not take seconds: `gather` polishes its first plan for at most
     /// [`INTERACTIVE_POLISH`] million cell moves in one lineage (about half a second
-    /// on two cores instead of 8–40 s) and builds a pair table of at most
+    /// on two cores instead of 20–60 s) and builds a pair table of at most
     /// [`INTERACTIVE_PAIR_MB`] MB (maps of up to about 4,000 free cells; the full
     /// table takes up to 20 s to build). The plans can be longer; what the viewer
     /// exports says which parameters it ran. Other policies are returned as they are.

@@ -85,8 +85,9 @@ pub struct GatherParams {
     /// moves (grid motion only; see the `polish` module): local search that deletes,
     /// inserts and replaces runs anywhere in the kept sequence and keeps an edit when
     /// the whole gets shorter (0: no polishing). Two cores make about 850
-    /// million a second on the 100² benchmark maps: the default takes about 5 s there.
-    /// A time budget (`control --budget-ms`) cuts it short.
+    /// million a second on the 100² benchmark maps: the default takes about 20 s
+    /// there (16,000 million gave 2.5 % shorter plans than 4,000 over the eight
+    /// benchmark maps). A time budget (`control --budget-ms`) cuts it short.
     pub polish_first: u64,
     /// Work of the polisher at every later step, millions of cell moves (the
     /// default: a whole step takes 37–138 ms on the benchmark maps on two cores;
@@ -120,7 +121,7 @@ impl Default for GatherParams {
             commit_divisor: 4,
             pause_limit: 4,
             pair_table_mb: 640,
-            polish_first: 4000,
+            polish_first: 16000,
             polish_step: 40,
             polish_lineages: 4,
             polish_slack: 0.05,
