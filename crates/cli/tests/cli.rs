@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use swarmsteer_io::read_npy_f64;
+use swarmsteer_io::scenario::{self, Spawn};
 
 fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -1834,4 +1835,41 @@ fn folders_and_exit_codes_follow_the_readme() {
         &["unknown policy 'bogus'"],
     );
     assert!(!Path::new(out).exists());
+}
+
+#[test]
+fn the_committed_2048_maze_is_the_one_maps_draws_and_its_scenario_spreads_10000_robots() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("maze.png");
+    let o = swarmsteer(&[
+        "maps",
+        "maze",
+        "--seed",
+        "3",
+        "--size",
+        "2048",
+        "--corridor",
+        "8",
+        "--loops",
+        "0.05",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let committed = data("gather/maze-2048-c8.png");
+    assert!(
+        std::fs::read(&png).unwrap() == std::fs::read(&committed).unwrap(),
+        "tests/data/gather/maze-2048-c8.png is not what `maps` draws"
+    );
+    let sc = scenario::load(&data("gather/maze-2048-c8.json")).unwrap();
+    let Spawn::Regions { regions, count, .. } = &sc.spawn else {
+        panic!("the maze scenario draws its robots in a region");
+    };
+    assert_eq!(
+        (regions.as_slice(), *count),
+        (&[[0.0, 0.0, 400.0, 400.0]][..], 10_000)
+    );
+    assert_eq!(sc.target.position, [8.0, 8.0]);
+    assert_eq!((sc.sim.speed, sc.sim.max_steps), (2.0, 3310));
+    assert_eq!(sc.sim.motion, swarmsteer_core::motion::Motion::Slide);
 }
