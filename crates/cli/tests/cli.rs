@@ -1856,12 +1856,12 @@ fn the_committed_2048_maze_is_the_one_maps_draws_and_its_scenario_spreads_10000_
         png.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let committed = data("gather/maze-2048-c8.png");
+    let committed = data("gather/slide/maze-2048-c8.png");
     assert!(
         std::fs::read(&png).unwrap() == std::fs::read(&committed).unwrap(),
-        "tests/data/gather/maze-2048-c8.png is not what `maps` draws"
+        "tests/data/gather/slide/maze-2048-c8.png is not what `maps` draws"
     );
-    let sc = scenario::load(&data("gather/maze-2048-c8.json")).unwrap();
+    let sc = scenario::load(&data("gather/slide/maze-2048-c8.json")).unwrap();
     let Spawn::Regions { regions, count, .. } = &sc.spawn else {
         panic!("the maze scenario draws its robots in a region");
     };
