@@ -163,21 +163,27 @@ fn moving<const D: usize>(u: &[f64; D]) -> bool {
 }
 
 /// What the plans are simulated with.
-struct World<'a, const D: usize> {
-    field: &'a Field<D>,
-    roll: Rollout<'a, D>,
-    speed: f64,
-    allowed: &'a [[f64; D]],
+pub(super) struct World<'a, const D: usize> {
+    pub(super) field: &'a Field<D>,
+    pub(super) roll: Rollout<'a, D>,
+    pub(super) speed: f64,
+    pub(super) allowed: &'a [[f64; D]],
 }
 
 impl<const D: usize> World<'_, D> {
-    fn remaining(&self, q: [f64; D]) -> f64 {
+    pub(super) fn remaining(&self, q: [f64; D]) -> f64 {
         self.field.distance_at_point(q).unwrap_or(0.0)
     }
 
     /// The commands of following the desired direction from `q` (starting with `u`)
     /// for at most `len` steps, until arrival, for a robot with speed factor `f`.
-    fn follow(&self, mut q: [f64; D], mut u: [f64; D], f: f64, len: usize) -> Vec<[f64; D]> {
+    pub(super) fn follow(
+        &self,
+        mut q: [f64; D],
+        mut u: [f64; D],
+        f: f64,
+        len: usize,
+    ) -> Vec<[f64; D]> {
         let mut moves = Vec::with_capacity(len.min(4096));
         for _ in 0..len {
             if self.field.has_arrived(q) {
@@ -196,7 +202,13 @@ impl<const D: usize> World<'_, D> {
     }
 
     /// Apply the commands `moves` to the robots not yet arrived (speed factors `fs`).
-    fn apply(&self, qs: &mut [[f64; D]], fs: &[f64], done: &mut [bool], moves: &[[f64; D]]) {
+    pub(super) fn apply(
+        &self,
+        qs: &mut [[f64; D]],
+        fs: &[f64],
+        done: &mut [bool],
+        moves: &[[f64; D]],
+    ) {
         for ((q, d), &f) in qs.iter_mut().zip(done.iter_mut()).zip(fs) {
             for v in moves {
                 if *d {
@@ -244,7 +256,7 @@ impl<const D: usize> World<'_, D> {
 }
 
 /// Steps allowed for escorting a robot at remaining distance `r`.
-fn escort_steps(slack: f64, r: f64, speed: f64) -> usize {
+pub(super) fn escort_steps(slack: f64, r: f64, speed: f64) -> usize {
     (slack * r / speed) as usize + 50
 }
 

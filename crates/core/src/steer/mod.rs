@@ -9,6 +9,9 @@
 //!   holding it for the horizon it was scored at. When nothing makes progress it
 //!   escorts a robot home or first gathers the swarm against walls (also considered
 //!   once at the start). 100 % on all three example maps with and without noise;
+//! * `relay` — [`Relay`]: for a swarm spread over many branches; it escorts one
+//!   robot home at a time, choosing each leader by simulating its whole escort on a
+//!   sample of the swarm (robots home and distance gained per step);
 //! * `gather`, `mte`, `dsp`, `min-sum` — planners over the occupied cells of the grid
 //!   world that gather a dispersed swarm (see [`Gather`]);
 //! * `mean-shift` — the paper's method (Eq. 8–11), [`MeanShift`];
@@ -30,6 +33,7 @@ mod farthest;
 mod gather;
 mod lookahead;
 mod mean_shift;
+mod relay;
 
 use serde::{Deserialize, Serialize};
 
@@ -40,6 +44,7 @@ pub use farthest::Farthest;
 pub use gather::{Dsp, Gather, GatherParams, MinSum, Mte};
 pub use lookahead::{Lookahead, LookaheadParams};
 pub use mean_shift::{MeanShift, MeanShiftParams};
+pub use relay::{Relay, RelayParams};
 
 use crate::error::CoreError;
 use crate::field::Field;
@@ -180,6 +185,8 @@ pub enum PolicySpec {
     Dsp,
     /// Greedy min-sum with MTE merges (reference gathering algorithm).
     MinSum,
+    /// Relay escorts for dispersed swarms.
+    Relay(#[serde(default)] RelayParams),
 }
 
 impl Default for PolicySpec {
@@ -205,6 +212,7 @@ impl PolicySpec {
         match motion {
             Motion::Slide => &[
                 "critical",
+                "relay",
                 "shepherd",
                 "mean-shift",
                 "lookahead",
@@ -259,8 +267,9 @@ impl PolicySpec {
     }
 
     /// Names accepted by [`PolicySpec::from_name`].
-    pub const NAMES: [&'static str; 10] = [
+    pub const NAMES: [&'static str; 11] = [
         "critical",
+        "relay",
         "gather",
         "shepherd",
         "mean-shift",
@@ -288,6 +297,7 @@ impl PolicySpec {
             "mte" => Self::Mte,
             "dsp" => Self::Dsp,
             "min-sum" => Self::MinSum,
+            "relay" => Self::Relay(RelayParams::default()),
             _ => {
                 return Err(CoreError::UnknownPolicy {
                     name: name.to_string(),
@@ -309,6 +319,7 @@ impl PolicySpec {
             Self::Mte => "mte",
             Self::Dsp => "dsp",
             Self::MinSum => "min-sum",
+            Self::Relay(_) => "relay",
         }
     }
 
@@ -331,6 +342,7 @@ impl PolicySpec {
             Self::Mte => Mte::new(),
             Self::Dsp => Dsp::new(),
             Self::MinSum => MinSum::new(),
+            Self::Relay(p) => Box::new(Relay::new(p.clone())?),
         })
     }
 }
