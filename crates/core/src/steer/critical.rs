@@ -35,6 +35,16 @@
 //! for hundreds to a thousand robots (the sample does not grow with the swarm), with
 //! single re-plans of 0.1–0.3 s when gathering is weighed.
 //!
+//! A swarm spread over many branches is another problem: its robots' desired
+//! directions point every way, so no plan of one direction or one leader serves many
+//! of them, and gathering it first takes thousands of steps. When the swarm first
+//! seen is dispersed — the mean of its robots' desired directions shorter than
+//! [`CriticalParams::relay_below`] (0.8; at least 0.95 on the three example maps,
+//! at most 0.37 with robots at the tips of a tree or spread over a maze) — under
+//! slide motion with `absorb` arrival, the whole run is handed to [`Relay`]:
+//! escorts of one robot at a time, each leader chosen by simulating its whole
+//! escort.
+//!
 //! With a discrete actuator the fixed directions are the allowed ones and followed
 //! directions are snapped as the simulation does. The policy is deterministic: the
 //! candidates are scored in parallel but chosen in a fixed order.
@@ -42,10 +52,11 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::relay::{Relay, RelayParams};
 use super::{Agent, Held, Policy, StepContext, angle, evenly_spaced_nd, snap, unit};
 use crate::error::{CoreError, non_negative, positive};
 use crate::field::Field;
-use crate::motion::Rollout;
+use crate::motion::{Arrival, Motion, Rollout};
 
 /// Parameters of [`Critical`]; `Default` is the tuned policy.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -77,6 +88,11 @@ pub struct CriticalParams {
     /// An escort lasts until its leader has arrived, or at most this many times the
     /// leader's remaining distance (plus 50 steps).
     pub escort_slack: f64,
+    /// A swarm first seen dispersed — the length of the mean of its robots' desired
+    /// directions (1 when all agree, near 0 when they point every way) below this —
+    /// is handed to [`Relay`] for the whole run, under slide motion with `absorb`
+    /// arrival. 0 never hands it over.
+    pub relay_below: f64,
 }
 
 impl Default for CriticalParams {
@@ -92,6 +108,7 @@ impl Default for CriticalParams {
             stall_rate: 0.02,
             gather_directions: 8,
             escort_slack: 3.0,
+            relay_below: 0.8,
         }
     }
 }
@@ -114,6 +131,9 @@ pub struct Critical<const D: usize> {
     tail: Option<(usize, Vec<usize>)>,
     /// A gathering move is under way: escort the farthest robot when it ends.
     escort_next: bool,
+    /// Decided at the first step: `Some(Some(_))` when the swarm was dispersed and is
+    /// steered by relay escorts, `Some(None)` when it is steered here.
+    relay: Option<Option<Relay<D>>>,
 }
 
 impl<const D: usize> Critical<D> {
@@ -146,6 +166,13 @@ impl<const D: usize> Critical<D> {
         non_negative("turn_penalty", params.turn_penalty)?;
         non_negative("stall_rate", params.stall_rate)?;
         positive("escort_slack", params.escort_slack)?;
+        if !(0.0..=1.0).contains(&params.relay_below) {
+            return Err(CoreError::InvalidParameter {
+                name: "relay_below",
+                value: params.relay_below,
+                reason: "must be a number from 0 to 1",
+            });
+        }
         let mut params = params;
         params.horizons.sort_unstable();
         params.horizons.dedup();
@@ -154,12 +181,30 @@ impl<const D: usize> Critical<D> {
             held: None,
             tail: None,
             escort_next: false,
+            relay: None,
         })
     }
 }
 
 fn moving<const D: usize>(u: &[f64; D]) -> bool {
     u.iter().any(|&x| x != 0.0)
+}
+
+/// How far the robots' desired directions agree: the length of their mean (moving
+/// robots only; 1 when there are none).
+fn coherence<const D: usize>(agents: &[Agent<D>]) -> f64 {
+    let mut sum = [0.0; D];
+    let mut n = 0usize;
+    for a in agents.iter().filter(|a| moving(&a.desired)) {
+        for (s, x) in sum.iter_mut().zip(a.desired) {
+            *s += x;
+        }
+        n += 1;
+    }
+    if n == 0 {
+        return 1.0;
+    }
+    sum.iter().map(|x| x * x).sum::<f64>().sqrt() / n as f64
 }
 
 /// What the plans are simulated with.
@@ -279,10 +324,16 @@ impl<const D: usize> Policy<D> for Critical<D> {
     fn replan(&mut self) {
         self.held = None;
         self.escort_next = false;
+        if let Some(Some(r)) = &mut self.relay {
+            r.replan();
+        }
     }
 
     /// The held plan, as [`Policy::direction`] holds it, without sampling every robot.
     fn held(&mut self, held: &Held<'_, D>) -> Option<[f64; D]> {
+        if let Some(Some(r)) = &mut self.relay {
+            return r.held(held);
+        }
         let (plan, until) = self.held?;
         if !held.any_agent || held.step >= until {
             return None;
@@ -300,6 +351,17 @@ impl<const D: usize> Policy<D> for Critical<D> {
         let agents = ctx.agents;
         if agents.is_empty() {
             return ctx.previous.unwrap_or([0.0; D]);
+        }
+        if self.relay.is_none() {
+            let hand_over = ctx.motion == Motion::Slide
+                && ctx.arrival == Arrival::Absorb
+                && coherence(agents) < self.params.relay_below;
+            self.relay = Some(hand_over.then(|| {
+                Relay::new(RelayParams::default()).expect("the default parameters are valid")
+            }));
+        }
+        if let Some(Some(r)) = &mut self.relay {
+            return r.direction(ctx);
         }
         // Hold the current plan.
         if let Some((plan, until)) = self.held {
@@ -643,5 +705,99 @@ mod tests {
         assert!(a.len() > 50, "{}", a.len());
         assert_eq!(a, b);
         assert_eq!(pa, pb);
+    }
+
+    #[test]
+    fn a_swarm_that_starts_dispersed_is_handed_to_relay_escorts() {
+        // A plus: four arms round the target at the centre, robots at every arm's end,
+        // whose desired directions point four ways.
+        let n = 61usize;
+        let free: Vec<bool> = (0..n * n)
+            .map(|i| {
+                let (x, y) = (i % n, i / n);
+                (1..n - 1).contains(&x) && (27..34).contains(&y)
+                    || (1..n - 1).contains(&y) && (27..34).contains(&x)
+            })
+            .collect();
+        let field = FieldSolver::new(Grid2::new([n, n], &free).unwrap(), FieldParams::default())
+            .unwrap()
+            .solve(&Target {
+                position: [30.0, 30.0],
+                radius: 2.5,
+            })
+            .unwrap();
+        let start: Vec<[f64; 2]> = (0..40)
+            .map(|k| {
+                let o = 28.0 + (k / 4) as f64 * 0.5;
+                match k % 4 {
+                    0 => [3.0, o],
+                    1 => [57.0, o],
+                    2 => [o, 3.0],
+                    _ => [o, 57.0],
+                }
+            })
+            .collect();
+        let agents: Vec<Agent<2>> = (0..start.len())
+            .map(|i| {
+                let (d, r) = field.sample_with_distance(start[i]).unwrap();
+                Agent {
+                    index: i,
+                    position: start[i],
+                    desired: d,
+                    remaining: r,
+                    initial: r,
+                    on_boundary: false,
+                }
+            })
+            .collect();
+        assert!(coherence(&agents) < 0.1, "{}", coherence(&agents));
+        let params = SimParams {
+            max_steps: 2000,
+            ..SimParams::default()
+        };
+        let run = |policy: &mut dyn Policy<2>| {
+            let mut swarm = Swarm::new(&field, start.clone()).unwrap();
+            let out = simulate(
+                &field,
+                &mut swarm,
+                Driver::Policy(policy),
+                &params,
+                |_, _, _| {},
+            )
+            .unwrap();
+            (out.reached, out.steps.len(), swarm.positions)
+        };
+        let mut critical = Critical::new(CriticalParams::default()).unwrap();
+        let mut relay = Relay::new(RelayParams::default()).unwrap();
+        let (reached, steps, positions) = run(&mut critical);
+        assert_eq!(reached, start.len());
+        assert_eq!((reached, steps, positions), run(&mut relay));
+        // Its own plans, asked for, differ.
+        let mut own = Critical::new(CriticalParams {
+            relay_below: 0.0,
+            ..CriticalParams::default()
+        })
+        .unwrap();
+        assert_ne!(run(&mut own).1, steps);
+    }
+
+    #[test]
+    fn the_hand_over_threshold_must_be_a_fraction() {
+        for v in [f64::NAN, -0.1, 1.5] {
+            let e = Critical::<2>::new(CriticalParams {
+                relay_below: v,
+                ..CriticalParams::default()
+            });
+            assert!(
+                matches!(
+                    e,
+                    Err(CoreError::InvalidParameter {
+                        name: "relay_below",
+                        ..
+                    })
+                ),
+                "{v}"
+            );
+        }
     }
 }
