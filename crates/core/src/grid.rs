@@ -3,6 +3,7 @@
 use std::sync::{Arc, OnceLock};
 
 use crate::error::CoreError;
+use crate::lattice::Lattice;
 use crate::layout::{Layout, axis_offsets};
 use crate::motion::WallNormals;
 
@@ -26,6 +27,8 @@ pub struct Grid<const D: usize> {
     /// The smooth walls' normals, built on first use (sliding robots need them, most
     /// other users do not).
     walls: OnceLock<Arc<WallNormals<D>>>,
+    /// The map's lattice, if it is a lattice maze, found on first use.
+    lattice: OnceLock<Option<Lattice<D>>>,
 }
 
 /// A planar map.
@@ -80,6 +83,7 @@ impl<const D: usize> Grid<D> {
             depth,
             free_nodes,
             walls: OnceLock::new(),
+            lattice: OnceLock::new(),
         })
     }
 
@@ -119,6 +123,12 @@ impl<const D: usize> Grid<D> {
     /// `Grid::new` takes 0.02 s).
     pub fn wall_normals(&self) -> &WallNormals<D> {
         self.walls.get_or_init(|| Arc::new(WallNormals::new(self)))
+    }
+
+    /// The map's lattice if it is a lattice maze ([`Lattice::detect`]), found on the
+    /// first call and kept.
+    pub fn lattice(&self) -> Option<&Lattice<D>> {
+        self.lattice.get_or_init(|| Lattice::detect(self)).as_ref()
     }
 
     /// Whether the node at integer coordinates `c` exists and is free.

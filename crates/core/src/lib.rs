@@ -37,6 +37,7 @@ pub mod distance;
 pub mod error;
 pub mod field;
 pub mod grid;
+pub mod lattice;
 pub mod layout;
 pub mod maps;
 pub mod motion;

@@ -18,6 +18,7 @@ use rayon::prelude::*;
 
 use super::grid::lattice_step;
 use super::{Motion, RobotModel, Rollout};
+use crate::lattice::Lattice;
 
 mod pairs;
 
@@ -47,6 +48,9 @@ pub struct CellWorld<const D: usize> {
     /// The motion the moves were made with: `None` for lattice steps (grid motion),
     /// else the rollout's speed and robot response (slide motion).
     model: Option<(f64, RobotModel)>,
+    /// For the cells of a lattice maze ([`CellWorld::of_lattice`]): the lattice and
+    /// the steps of slide motion that make one move.
+    lattice: Option<(Lattice<D>, usize)>,
 }
 
 /// Occupied cells, sorted and distinct, with the number of robots on each.
@@ -157,6 +161,7 @@ impl<const D: usize> CellWorld<D> {
             back_start: Vec::new(),
             back: Vec::new(),
             model,
+            lattice: None,
         };
         let moves = directions.len();
         let next: Vec<u32> = (0..world.cells() * moves)
@@ -168,12 +173,217 @@ impl<const D: usize> CellWorld<D> {
             })
             .collect();
         world.next = next;
-        world.index_back();
-        let sources: Vec<u32> = (0..world.cells() as u32)
-            .filter(|&c| world.in_target[c as usize])
-            .collect();
-        world.to_target = world.steps_to(&sources);
+        world.finish();
         world
+    }
+
+    /// The backward adjacency and the step counts into the target, once `next` and
+    /// `in_target` are set.
+    fn finish(&mut self) {
+        self.index_back();
+        let sources: Vec<u32> = (0..self.cells() as u32)
+            .filter(|&c| self.in_target[c as usize])
+            .collect();
+        self.to_target = self.steps_to(&sources);
+    }
+
+    /// The automaton of a lattice maze's *cells* under slide motion (see
+    /// [`crate::lattice`]): one state per free cell connected to the target, one move
+    /// per axis direction (+x, +y, …, −x, −y, …) made of exactly one pitch of motion,
+    /// `pitch / speed` steps, which takes every robot of a cell that lies within the
+    /// cells' spans to the neighbouring cell through an open passage, or leaves it in
+    /// its own cell against a wall. A node belongs to its cell or to the cell before
+    /// the wall it lies in ([`Lattice::cell_of_node`]); a cell is in the target when
+    /// all its nodes are.
+    ///
+    /// `None` unless the motion is slide, the robots respond along the field with one
+    /// speed and never stick, a pitch is a whole number of steps, and some cell lies
+    /// wholly in the target: the cells are then not an exact model.
+    pub fn of_lattice(rollout: &Rollout<'_, D>, lattice: &Lattice<D>) -> Option<Self> {
+        let ideal = RobotModel::default();
+        let r = rollout.robots;
+        if rollout.motion != Motion::Slide
+            || r.response != ideal.response
+            || r.speed_cv != 0.0
+            || r.stick_wall != 0.0
+            || r.stick_anywhere != 0.0
+        {
+            return None;
+        }
+        let steps = lattice.pitch as f64 / rollout.speed;
+        if !(steps >= 1.0 && (steps - steps.round()).abs() < 1e-9) {
+            return None;
+        }
+        let field = rollout.field;
+        let layout = field.grid().layout().clone();
+        let index_of = |q: [usize; D]| {
+            let mut i = 0;
+            let mut stride = 1;
+            for k in 0..D {
+                i += q[k] * stride;
+                stride *= lattice.cells[k];
+            }
+            i
+        };
+        let total: usize = lattice.cells.iter().product();
+        // Lattice cell → cell of this world, for the cells whose first node is reachable.
+        let mut cell_of_lattice = vec![NONE; total];
+        let mut coords = Vec::new();
+        let mut starts = Vec::new();
+        for i in 0..total {
+            let mut q = [0; D];
+            let mut rest = i;
+            for k in 0..D {
+                q[k] = rest % lattice.cells[k];
+                rest /= lattice.cells[k];
+            }
+            let start = lattice.cell_start(q);
+            if field.is_reachable(start.map(|x| x as isize)) {
+                cell_of_lattice[i] = coords.len() as u32;
+                let centre = start.map(|x| (x + (lattice.corridor - 1) / 2) as isize);
+                coords.push(centre);
+                starts.push(q);
+            }
+        }
+        let mut cell_of = vec![NONE; layout.len];
+        let mut in_target = vec![true; coords.len()];
+        for i in layout.interior() {
+            let c = layout.coords(i);
+            if !field.is_reachable(c) {
+                continue;
+            }
+            let Some(q) = lattice.cell_of_node(c.map(|x| x as usize)) else {
+                continue;
+            };
+            let cell = cell_of_lattice[index_of(q)];
+            if cell == NONE {
+                continue;
+            }
+            cell_of[i] = cell;
+            if !field.has_arrived(c.map(|x| x as f64)) {
+                in_target[cell as usize] = false;
+            }
+        }
+        if !in_target.contains(&true) {
+            return None;
+        }
+        let directions: Vec<[f64; D]> = (0..2 * D)
+            .map(|m| {
+                let mut u = [0.0; D];
+                u[m % D] = if m < D { 1.0 } else { -1.0 };
+                u
+            })
+            .collect();
+        let free = field.grid().free_padded();
+        let mut next = Vec::with_capacity(coords.len() * directions.len());
+        for q in &starts {
+            let here = cell_of_lattice[index_of(*q)];
+            for m in 0..directions.len() {
+                let k = m % D;
+                let forward = m < D;
+                let mut to = *q;
+                let open = if forward {
+                    to[k] += 1;
+                    // The passage's first node, just past the cell's span.
+                    let mut p = lattice.cell_start(*q);
+                    p[k] += lattice.corridor;
+                    to[k] < lattice.cells[k] && free[layout.index(p)]
+                } else if q[k] > 0 {
+                    to[k] -= 1;
+                    let mut p = lattice.cell_start(to);
+                    p[k] += lattice.corridor;
+                    free[layout.index(p)]
+                } else {
+                    false
+                };
+                let target = if open {
+                    cell_of_lattice[index_of(to)]
+                } else {
+                    NONE
+                };
+                next.push(if target == NONE { here } else { target });
+            }
+        }
+        let mut world = Self {
+            layout,
+            cell_of,
+            coords,
+            directions,
+            next,
+            to_target: Vec::new(),
+            in_target,
+            key: (field.target().position, field.target().radius),
+            back_start: Vec::new(),
+            back: Vec::new(),
+            model: Some((rollout.speed, rollout.robots)),
+            lattice: Some((*lattice, steps.round() as usize)),
+        };
+        world.finish();
+        Some(world)
+    }
+
+    /// This world without the cells more than `limit` moves from the target: a move
+    /// into one of them leaves a robot where it is. The step counts of the cells
+    /// kept are unchanged (a shortest way home only passes cells nearer home).
+    pub fn within(&self, limit: u32) -> Self {
+        let moves = self.moves();
+        let mut renumber = vec![NONE; self.cells()];
+        let mut coords = Vec::new();
+        for c in 0..self.cells() {
+            if self.to_target[c] <= limit {
+                renumber[c] = coords.len() as u32;
+                coords.push(self.coords[c]);
+            }
+        }
+        let kept: Vec<usize> = (0..self.cells()).filter(|&c| renumber[c] != NONE).collect();
+        let next = kept
+            .iter()
+            .flat_map(|&c| {
+                let renumber = &renumber;
+                (0..moves).map(move |m| {
+                    let n = renumber[self.next[c * moves + m] as usize];
+                    if n == NONE { renumber[c] } else { n }
+                })
+            })
+            .collect();
+        let mut world = Self {
+            layout: self.layout.clone(),
+            cell_of: self
+                .cell_of
+                .iter()
+                .map(|&c| {
+                    if c == NONE {
+                        NONE
+                    } else {
+                        renumber[c as usize]
+                    }
+                })
+                .collect(),
+            coords,
+            directions: self.directions.clone(),
+            next,
+            to_target: Vec::new(),
+            in_target: kept.iter().map(|&c| self.in_target[c]).collect(),
+            key: self.key,
+            back_start: Vec::new(),
+            back: Vec::new(),
+            model: self.model,
+            lattice: self.lattice,
+        };
+        world.finish();
+        world
+    }
+
+    /// The lattice and the steps per move of a world of lattice cells
+    /// ([`CellWorld::of_lattice`]).
+    pub fn lattice(&self) -> Option<&(Lattice<D>, usize)> {
+        self.lattice.as_ref()
+    }
+
+    /// Steps of motion that make one move: 1, or `pitch / speed` for the cells of a
+    /// lattice maze.
+    pub fn steps_per_move(&self) -> usize {
+        self.lattice.map_or(1, |(_, s)| s)
     }
 
     /// The cell at integer coordinates `n`, if any.
@@ -215,16 +425,27 @@ impl<const D: usize> CellWorld<D> {
         self.back = back;
     }
 
-    /// Whether the moves are lattice steps (the grid world), not rounded slide steps.
+    /// Whether the moves are exact: lattice steps (the grid world) or the cell moves of
+    /// a lattice maze, not rounded slide steps.
     pub fn is_lattice(&self) -> bool {
-        self.model.is_none()
+        self.model.is_none() || self.lattice.is_some()
     }
 
     /// Whether this world is the one [`CellWorld::of_rollout`] makes for `rollout`
     /// and `directions` (same map, target, motion, speed and response).
     pub fn serves_rollout(&self, rollout: &Rollout<'_, D>, directions: &[[f64; D]]) -> bool {
         let model = (rollout.motion == Motion::Slide).then_some((rollout.speed, rollout.robots));
-        self.serves(rollout.field) && self.model == model && self.directions == directions
+        self.serves(rollout.field)
+            && self.model == model
+            && self.directions == directions
+            && self.lattice.is_none()
+    }
+
+    /// Whether this world is the one [`CellWorld::of_lattice`] makes for `rollout`.
+    pub fn serves_lattice(&self, rollout: &Rollout<'_, D>) -> bool {
+        self.lattice.is_some()
+            && self.serves(rollout.field)
+            && self.model == Some((rollout.speed, rollout.robots))
     }
 
     /// Whether this world was built for `field`'s target.
@@ -377,6 +598,116 @@ mod tests {
             })
             .unwrap();
         CellWorld::new(&field, &crate::steer::evenly_spaced(8))
+    }
+
+    /// A generated maze's field and its lattice (pitch 10: corridors of 8, walls of 2).
+    fn maze_field() -> (Field<2>, Lattice<2>) {
+        let field = crate::maps::maze(160, 5, 8, 0.1).unwrap().default_field();
+        let lattice = *field.grid().lattice().expect("a maze is a lattice");
+        (field, lattice)
+    }
+
+    fn slide(field: &Field<2>, speed: f64) -> Rollout<'_, 2> {
+        Rollout {
+            field,
+            motion: Motion::Slide,
+            speed,
+            robots: RobotModel::default(),
+            arrival: super::super::Arrival::Continue,
+        }
+    }
+
+    #[test]
+    fn a_lattice_cell_move_is_exact_under_slide_motion() {
+        let (field, lattice) = maze_field();
+        let roll = slide(&field, 2.0);
+        let w = CellWorld::of_lattice(&roll, &lattice).expect("an exact world");
+        assert_eq!((w.moves(), w.steps_per_move()), (4, 5));
+        let c = lattice.corridor as f64;
+        // Robots all over a cell's span (which is [−0.5, c − 0.5) around its first
+        // node) but half a pixel from its faces, where the cell moves are exact; the
+        // planners keep robots off the faces (see `steer::gather`), where a move
+        // along the face can be caught by the rounded corner at the wall's end.
+        let offsets = [0.0, 1.5, c / 2.0 - 0.5, c - 2.54, c - 1.0];
+        let mut moved = 0;
+        for cell in 0..w.cells() as u32 {
+            let q = lattice
+                .cell_of_node(w.coords(cell).map(|x| x as usize))
+                .unwrap();
+            let s = lattice.cell_start(q).map(|x| x as f64);
+            for m in 0..w.moves() {
+                let want = w.next(cell, m);
+                moved += usize::from(want != cell);
+                for &ox in &offsets {
+                    for &oy in &offsets {
+                        let mut p = [s[0] + ox, s[1] + oy];
+                        assert_eq!(w.cell_at(p), Some(cell));
+                        for _ in 0..w.steps_per_move() {
+                            p = roll.step(p, w.direction(m), 1.0);
+                        }
+                        assert_eq!(
+                            w.cell_at(p),
+                            Some(want),
+                            "cell {cell} move {m} from offset ({ox}, {oy})"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(
+            moved > w.cells(),
+            "the cells are joined: {moved} moves change cell"
+        );
+        // The target's cell is in the target, and every cell can get there.
+        let t = w.cell_at(field.target().position).unwrap();
+        assert!(w.in_target(t));
+        assert!((0..w.cells() as u32).all(|c| w.to_target(c) != NONE));
+    }
+
+    #[test]
+    fn a_world_within_a_limit_keeps_the_step_counts() {
+        let (field, lattice) = maze_field();
+        let w = CellWorld::of_lattice(&slide(&field, 2.0), &lattice).unwrap();
+        let far = (0..w.cells() as u32).map(|c| w.to_target(c)).max().unwrap();
+        let limit = far / 2;
+        let near = w.within(limit);
+        assert!(near.cells() < w.cells() && near.cells() > 1);
+        for c in 0..w.cells() as u32 {
+            let p = w.coords(c).map(|x| x as f64);
+            match near.cell_at(p) {
+                Some(n) => {
+                    assert!(w.to_target(c) <= limit);
+                    assert_eq!(near.to_target(n), w.to_target(c));
+                    for m in 0..w.moves() {
+                        // A move stays in the world, or is refused.
+                        let to = near.next(n, m);
+                        let full = w.next(c, m);
+                        if w.to_target(full) <= limit {
+                            assert_eq!(near.coords(to), w.coords(full));
+                        } else {
+                            assert_eq!(to, n);
+                        }
+                    }
+                }
+                None => assert!(w.to_target(c) > limit),
+            }
+        }
+    }
+
+    #[test]
+    fn a_lattice_world_needs_exact_motion() {
+        let (field, lattice) = maze_field();
+        assert!(
+            CellWorld::of_lattice(&slide(&field, 3.0), &lattice).is_none(),
+            "10 px is not 3 px steps"
+        );
+        assert!(CellWorld::of_lattice(&slide(&field, 10.0), &lattice).is_some());
+        let mut roll = slide(&field, 2.0);
+        roll.robots.speed_cv = 0.1;
+        assert!(CellWorld::of_lattice(&roll, &lattice).is_none());
+        roll = slide(&field, 2.0);
+        roll.motion = Motion::Grid;
+        assert!(CellWorld::of_lattice(&roll, &lattice).is_none());
     }
 
     #[test]

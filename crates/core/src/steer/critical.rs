@@ -43,7 +43,9 @@
 //! at most 0.37 with robots at the tips of a tree or spread over a maze) — under
 //! slide motion with `absorb` arrival, the whole run is handed to [`Relay`]:
 //! escorts of one robot at a time, each leader chosen by simulating its whole
-//! escort.
+//! escort. On a lattice maze (see [`crate::lattice`]) whose cells are an exact model
+//! of the motion, it is handed to [`Gather`] instead, which plans over the maze's
+//! cells the way it plans in the grid world.
 //!
 //! With a discrete actuator the fixed directions are the allowed ones and followed
 //! directions are snapped as the simulation does. The policy is deterministic: the
@@ -52,6 +54,7 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::gather::{Gather, GatherParams, lattice_world};
 use super::relay::{Relay, RelayParams};
 use super::{Agent, Held, Policy, StepContext, angle, evenly_spaced_nd, snap, unit};
 use crate::error::{CoreError, non_negative, positive};
@@ -122,7 +125,7 @@ enum Plan<const D: usize> {
 }
 
 /// Critical-path steering; see the module documentation.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct Critical<const D: usize> {
     params: CriticalParams,
     /// The plan being held (robot index for a follower) and the step it ends at.
@@ -132,8 +135,33 @@ pub struct Critical<const D: usize> {
     /// A gathering move is under way: escort the farthest robot when it ends.
     escort_next: bool,
     /// Decided at the first step: `Some(Some(_))` when the swarm was dispersed and is
-    /// steered by relay escorts, `Some(None)` when it is steered here.
-    relay: Option<Option<Relay<D>>>,
+    /// steered by relay escorts or by cell plans of a lattice maze, `Some(None)` when
+    /// it is steered here.
+    relay: Option<Option<Handed<D>>>,
+}
+
+/// The policy a dispersed swarm is handed to.
+enum Handed<const D: usize> {
+    Relay(Relay<D>),
+    Cells(Box<Gather<D>>),
+}
+
+impl<const D: usize> std::fmt::Debug for Handed<D> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Handed::Relay(r) => f.debug_tuple("Relay").field(r).finish(),
+            Handed::Cells(_) => f.write_str("Cells(Gather)"),
+        }
+    }
+}
+
+impl<const D: usize> Handed<D> {
+    fn policy(&mut self) -> &mut dyn Policy<D> {
+        match self {
+            Handed::Relay(r) => r,
+            Handed::Cells(g) => g.as_mut(),
+        }
+    }
 }
 
 impl<const D: usize> Critical<D> {
@@ -325,14 +353,14 @@ impl<const D: usize> Policy<D> for Critical<D> {
         self.held = None;
         self.escort_next = false;
         if let Some(Some(r)) = &mut self.relay {
-            r.replan();
+            r.policy().replan();
         }
     }
 
     /// The held plan, as [`Policy::direction`] holds it, without sampling every robot.
     fn held(&mut self, held: &Held<'_, D>) -> Option<[f64; D]> {
         if let Some(Some(r)) = &mut self.relay {
-            return r.held(held);
+            return r.policy().held(held);
         }
         let (plan, until) = self.held?;
         if !held.any_agent || held.step >= until {
@@ -357,11 +385,17 @@ impl<const D: usize> Policy<D> for Critical<D> {
                 && ctx.arrival == Arrival::Absorb
                 && coherence(agents) < self.params.relay_below;
             self.relay = Some(hand_over.then(|| {
-                Relay::new(RelayParams::default()).expect("the default parameters are valid")
+                if lattice_world(ctx).is_some() {
+                    let g = Gather::new(GatherParams::default());
+                    Handed::Cells(Box::new(g.expect("the default parameters are valid")))
+                } else {
+                    let r = Relay::new(RelayParams::default());
+                    Handed::Relay(r.expect("the default parameters are valid"))
+                }
             }));
         }
         if let Some(Some(r)) = &mut self.relay {
-            return r.direction(ctx);
+            return r.policy().direction(ctx);
         }
         // Hold the current plan.
         if let Some((plan, until)) = self.held {

@@ -5,7 +5,8 @@
 //! one table look-up per occupied cell, and the exact step count from every cell to
 //! the target gives both the lower bound and the rollouts' guidance. They steer robots
 //! under either motion model (under slide motion each robot counts on its nearest
-//! cell and the plan is re-made whenever the swarm is not where it predicted).
+//! cell and the plan is re-made whenever the swarm is not where it predicted; on a
+//! lattice maze the cells are the maze's, see [`CellWorld::of_lattice`]).
 //!
 //! * `dsp` — dynamic shortest path ([`Dsp`], Mahadev et al., CASE 2016);
 //! * `mte` — move to extremum ([`Mte`], Becker et al., ICRA 2020);
@@ -18,14 +19,17 @@
 //! complete on any connected map and are here as the references every comparison
 //! needs.
 
+mod cellmoves;
 mod dsp;
 mod mte;
 mod pilot;
 mod polish;
 
+use crate::lattice::Lattice;
 use crate::motion::cells::{CellWorld, NONE, Occupied};
 
-use super::{Policy, StepContext, evenly_spaced_nd};
+use super::{Held, Policy, StepContext, evenly_spaced_nd};
+use cellmoves::CellMoves;
 
 pub use dsp::Dsp;
 pub use mte::{MinSum, Mte};
@@ -49,10 +53,35 @@ struct WorldCache<const D: usize> {
 }
 
 impl<const D: usize> WorldCache<D> {
-    /// The world for this step; the flag says it was (re)built.
+    /// The world for this step; the flag says it was (re)built. Under slide motion on
+    /// a lattice maze that is the world of its cells ([`lattice_world`]), else the
+    /// world of the nodes.
     fn get(&mut self, ctx: &StepContext<'_, D>) -> (&CellWorld<D>, bool) {
-        let moves = moves_of(ctx);
         let rollout = ctx.rollout();
+        if let Some(lattice) = lattice_usable(ctx) {
+            // Kept while it serves and every robot is on one of its cells.
+            let fresh = !matches!(&self.world, Some((w, _)) if w.serves_lattice(&rollout)
+                && ctx.agents.iter().all(|a| w.cell_at(a.position).is_some()));
+            if !fresh {
+                return (&self.world.as_ref().expect("cached").0, false);
+            }
+            if let Some(world) = CellWorld::of_lattice(&rollout, lattice) {
+                // Only the cells within half as far again as the farthest robot (and
+                // 16 moves), so that the pair table fits on large mazes.
+                let far = ctx
+                    .agents
+                    .iter()
+                    .filter_map(|a| world.cell_at(a.position))
+                    .map(|c| world.to_target(c))
+                    .max()
+                    .unwrap_or(0);
+                let world = world.within(far.saturating_add(far / 2).saturating_add(16));
+                let moves = (0..world.moves()).map(|m| world.direction(m)).collect();
+                self.world = Some((world, moves));
+                return (&self.world.as_ref().expect("just built").0, true);
+            }
+        }
+        let moves = moves_of(ctx);
         let fresh = !matches!(&self.world,
             Some((w, _)) if w.serves_rollout(&rollout, &moves));
         if fresh {
@@ -61,6 +90,29 @@ impl<const D: usize> WorldCache<D> {
         }
         (&self.world.as_ref().expect("just built").0, fresh)
     }
+}
+
+/// The map's lattice when a planner can plan over its cells at this step: slide
+/// motion on a lattice maze, an actuator that makes the axis directions, and robots of
+/// one speed ([`CellWorld::of_lattice`] checks the rest).
+fn lattice_usable<'a, const D: usize>(ctx: &StepContext<'a, D>) -> Option<&'a Lattice<D>> {
+    if ctx.motion != crate::motion::Motion::Slide || ctx.factors.iter().any(|&f| f != 1.0) {
+        return None;
+    }
+    let axes_allowed = ctx.allowed.is_empty()
+        || (0..2 * D).all(|m| {
+            let mut u = [0.0; D];
+            u[m % D] = if m < D { 1.0 } else { -1.0 };
+            ctx.allowed.contains(&u)
+        });
+    axes_allowed.then(|| ctx.field.grid().lattice()).flatten()
+}
+
+/// Whether the planners here would plan over the cells of a lattice maze at this step
+/// (see [`CellWorld::of_lattice`]): what `critical` asks before handing a dispersed
+/// swarm to [`Gather`].
+pub fn lattice_world<const D: usize>(ctx: &StepContext<'_, D>) -> Option<CellWorld<D>> {
+    CellWorld::of_lattice(&ctx.rollout(), lattice_usable(ctx)?)
 }
 
 /// The occupied cells of the robots taking part.
@@ -108,6 +160,8 @@ struct CellPolicy<const D: usize, T> {
     decider: T,
     /// The state the last move was predicted to lead to.
     predicted: Option<Occupied>,
+    /// The steps of the cell moves of a lattice maze.
+    cell_moves: CellMoves<D>,
 }
 
 impl<const D: usize, T: Decider<D>> CellPolicy<D, T> {
@@ -117,6 +171,7 @@ impl<const D: usize, T: Decider<D>> CellPolicy<D, T> {
             cache: WorldCache::default(),
             decider,
             predicted: None,
+            cell_moves: CellMoves::default(),
         }
     }
 }
@@ -128,15 +183,43 @@ impl<const D: usize, T: Decider<D>> Policy<D> for CellPolicy<D, T> {
 
     fn replan(&mut self) {
         self.predicted = None;
+        self.cell_moves.reset();
+    }
+
+    /// The steps of a lattice cell move under way, as [`Policy::direction`] makes
+    /// them, without sampling every robot.
+    fn held(&mut self, held: &Held<'_, D>) -> Option<[f64; D]> {
+        if !held.any_agent {
+            return None;
+        }
+        self.cell_moves.queue.pop_front()
     }
 
     fn direction(&mut self, ctx: &StepContext<'_, D>) -> [f64; D] {
+        if let Some(u) = self.cell_moves.queue.pop_front() {
+            return u;
+        }
         let (world, fresh) = self.cache.get(ctx);
+        if fresh {
+            self.cell_moves.reset();
+        }
+        if let Some(&(lattice, _)) = world.lattice() {
+            let target = ctx.field.target().position;
+            if let Some(u) = self.cell_moves.align(world, &lattice, ctx.agents, target) {
+                self.predicted = None;
+                return u;
+            }
+        }
         let occ = occupied_of(world, ctx);
         if fresh || self.predicted.as_ref() != Some(&occ) {
             self.decider.reset();
         }
         match self.decider.decide(world, &occ) {
+            Some(m) if world.lattice().is_some() => {
+                self.predicted = Some(world.step(&occ, m));
+                self.cell_moves.push(world, m, &occ.cells);
+                self.cell_moves.queue.pop_front().expect("a move has steps")
+            }
             Some(m) => {
                 self.predicted = Some(world.step(&occ, m));
                 world.direction(m)

@@ -34,7 +34,13 @@
 //! to `pause_limit` steps before the next (doubling while searches keep failing),
 //! and in a closed loop with a time budget the search stops at the deadline.
 //!
-//! Under slide motion the cell world is an approximation and its plans can stop
+//! On a lattice maze under slide motion (see [`crate::lattice`]) the world is the
+//! maze's cells ([`CellWorld::of_lattice`]), which is exact: the policy plans there
+//! as in the grid world and makes each move `pitch / speed` steps, after aligning
+//! the swarm with the cells and stepping robots off walls before moves that would
+//! take them past a wall's end (the `cellmoves` module).
+//!
+//! Elsewhere under slide motion the cell world is an approximation and its plans can stop
 //! coming true: each step's repair then promises no earlier end than before. When no
 //! kept sequence has promised an earlier end for 64 steps, the policy escorts the
 //! robot farthest from the target by that robot's own desired direction (until it
@@ -49,8 +55,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::CoreError;
 use crate::motion::cells::{CellWorld, Occupied, PairSteps};
-use crate::steer::{Policy, StepContext, snap};
+use crate::steer::{Held, Policy, StepContext, snap};
 
+use super::cellmoves::CellMoves;
 use super::dsp::DspDecider;
 use super::polish::Polisher;
 use super::{Decider, WorldCache, holds, occupied_of, roll_out, walk_home};
@@ -365,6 +372,10 @@ pub struct Gather<const D: usize> {
     /// polish in this world is still to come.
     polisher: Polisher,
     first_polish: bool,
+    /// In the world of a lattice maze's cells: the steps of motion still to make for
+    /// the moves chosen (a move is `pitch / speed` steps), the last move made, and
+    /// whether the swarm has been aligned with the cells once.
+    cell_moves: CellMoves<D>,
 }
 
 impl<const D: usize> Gather<D> {
@@ -421,6 +432,7 @@ impl<const D: usize> Gather<D> {
             escort: None,
             polisher: Polisher::lineage(0),
             first_polish: true,
+            cell_moves: CellMoves::default(),
         })
     }
 }
@@ -808,6 +820,18 @@ impl<const D: usize> Gather<D> {
     }
 }
 
+impl<const D: usize> Gather<D> {
+    /// The first step of move `m`: the move itself in a world of nodes, the first of
+    /// its steps in the world of a lattice maze's cells (the rest are queued).
+    fn emit(&mut self, world: &CellWorld<D>, m: usize, occ: &Occupied) -> [f64; D] {
+        if world.lattice().is_none() {
+            return world.direction(m);
+        }
+        self.cell_moves.push(world, m, &occ.cells);
+        self.cell_moves.queue.pop_front().expect("a move has steps")
+    }
+}
+
 impl<const D: usize> Policy<D> for Gather<D> {
     fn name(&self) -> &'static str {
         "gather"
@@ -816,14 +840,42 @@ impl<const D: usize> Policy<D> for Gather<D> {
     fn replan(&mut self) {
         self.predicted = None;
         self.promise = None;
+        self.cell_moves.reset();
+    }
+
+    /// The steps of a lattice cell move under way, as [`Policy::direction`] makes
+    /// them, without sampling every robot.
+    fn held(&mut self, held: &Held<'_, D>) -> Option<[f64; D]> {
+        if !held.any_agent {
+            return None;
+        }
+        self.cell_moves.queue.pop_front()
     }
 
     fn direction(&mut self, ctx: &StepContext<'_, D>) -> [f64; D] {
+        if let Some(u) = self.cell_moves.queue.pop_front() {
+            return u;
+        }
         if let Some(u) = self.escorting(ctx) {
             return u;
         }
         let mut cache = std::mem::take(&mut self.cache);
         let (world, fresh) = cache.get(ctx);
+        if fresh {
+            self.cell_moves.reset();
+            self.pairs = PairSteps::new(world, self.params.pair_table_mb << 20);
+        }
+        if let Some(&(lattice, _)) = world.lattice() {
+            let target = ctx.field.target().position;
+            if let Some(u) = self.cell_moves.align(world, &lattice, ctx.agents, target) {
+                // A new start: plan afresh from where the alignment leaves the swarm.
+                self.kept.clear();
+                self.predicted = None;
+                self.last = None;
+                self.cache = cache;
+                return u;
+            }
+        }
         let occ = occupied_of(world, ctx);
         let u = if world.all_in(&occ) || occ.is_empty() {
             self.predicted = Some(occ);
@@ -836,9 +888,6 @@ impl<const D: usize> Policy<D> for Gather<D> {
                     self.kept.push_front(m);
                     self.predicted = Some(occ.clone());
                 }
-            }
-            if fresh {
-                self.pairs = PairSteps::new(world, self.params.pair_table_mb << 20);
             }
             let unexpected = self.predicted.as_ref() != Some(&occ);
             if unexpected && !fresh && !self.kept.is_empty() {
@@ -883,13 +932,13 @@ impl<const D: usize> Policy<D> for Gather<D> {
                 Some(m) => {
                     self.predicted = Some(world.step(&occ, m as usize));
                     self.last = Some((occ.clone(), m));
-                    world.direction(m as usize)
+                    self.emit(world, m as usize, &occ)
                 }
                 None => {
                     // No complete sequence within reach: escort the farthest.
                     let m = Escort::default().decide(world, &occ);
                     self.predicted = m.map(|m| world.step(&occ, m));
-                    m.map_or([0.0; D], |m| world.direction(m))
+                    m.map_or([0.0; D], |m| self.emit(world, m, &occ))
                 }
             }
         };
