@@ -136,13 +136,16 @@ impl GeneratedMap {
     /// The default field of this map for its target and radius (tests).
     #[cfg(test)]
     pub(crate) fn default_field(&self) -> crate::field::Field<2> {
-        crate::FieldSolver::new(self.canvas.clone().into_grid(), crate::FieldParams::default())
-            .expect("a generated map prepares")
-            .solve(&crate::Target {
-                position: self.target,
-                radius: self.target_radius,
-            })
-            .expect("a generated map's target is free")
+        crate::FieldSolver::new(
+            self.canvas.clone().into_grid(),
+            crate::FieldParams::default(),
+        )
+        .expect("a generated map prepares")
+        .solve(&crate::Target {
+            position: self.target,
+            radius: self.target_radius,
+        })
+        .expect("a generated map's target is free")
     }
 
     /// `count` robot positions spread round-robin over the tips: the first round sits

@@ -45,7 +45,8 @@
 //! escorts of one robot at a time, each leader chosen by simulating its whole
 //! escort. On a lattice maze (see [`crate::lattice`]) whose cells are an exact model
 //! of the motion, it is handed to [`Gather`] instead, which plans over the maze's
-//! cells the way it plans in the grid world.
+//! cells the way it plans in the grid world; when those plans keep failing to come
+//! true (noise: [`Gather::derailed`]) the swarm goes on to [`Relay`].
 //!
 //! With a discrete actuator the fixed directions are the allowed ones and followed
 //! directions are snapped as the simulation does. The policy is deterministic: the
@@ -393,6 +394,15 @@ impl<const D: usize> Policy<D> for Critical<D> {
                     Handed::Relay(r.expect("the default parameters are valid"))
                 }
             }));
+        }
+        if let Some(Some(Handed::Cells(g))) = &self.relay {
+            if g.derailed() {
+                // The cell plans do not come true (noise): relay escorts from here.
+                let r = Relay::new(RelayParams::default());
+                self.relay = Some(Some(Handed::Relay(
+                    r.expect("the default parameters are valid"),
+                )));
+            }
         }
         if let Some(Some(r)) = &mut self.relay {
             return r.policy().direction(ctx);

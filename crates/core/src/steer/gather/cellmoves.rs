@@ -160,10 +160,10 @@ fn straight_run<const D: usize>(world: &CellWorld<D>, mut c: u32, m: usize) -> u
 
 #[cfg(test)]
 mod tests {
+    use crate::field::Field;
     use crate::maps;
     use crate::sim::{Driver, SimParams, Swarm, simulate};
     use crate::steer::{Critical, CriticalParams, Gather, GatherParams, Policy};
-    use crate::field::Field;
 
     /// A 120² maze (11 × 11 cells of 8 px on a 10 px pitch) and robots on every
     /// 23rd free pixel of it, passages included.
@@ -182,10 +182,13 @@ mod tests {
         start: &[[f64; 2]],
         policy: &mut dyn Policy<2>,
         max_steps: usize,
+        noise: f64,
     ) -> (usize, usize, Vec<[f64; 2]>) {
         let params = SimParams {
             speed: 2.0,
             max_steps,
+            noise,
+            seed: 5,
             ..SimParams::default()
         };
         let mut swarm = Swarm::new(field, start.to_vec()).unwrap();
@@ -214,7 +217,7 @@ mod tests {
         let (field, start) = maze();
         assert!(start.len() > 150, "{}", start.len());
         let mut gather = Gather::new(quick()).unwrap();
-        let (reached, bound, directions) = run(&field, &start, &mut gather, 6000);
+        let (reached, bound, directions) = run(&field, &start, &mut gather, 6000, 0.0);
         assert_eq!(reached, start.len(), "every robot home");
         // Every step is along an axis (the cell moves, the alignment and the steps off
         // the walls), and the whole run is a few times the lower bound.
@@ -238,8 +241,8 @@ mod tests {
         // are those of `gather`, a push along x towards the target.
         let mut critical = Critical::new(CriticalParams::default()).unwrap();
         let mut gather = Gather::new(GatherParams::default()).unwrap();
-        let (_, _, a) = run(&field, &start, &mut critical, 12);
-        let (_, _, b) = run(&field, &start, &mut gather, 12);
+        let (_, _, a) = run(&field, &start, &mut critical, 12, 0.0);
+        let (_, _, b) = run(&field, &start, &mut gather, 12, 0.0);
         assert_eq!(a, b);
         assert_eq!(a[0], [-1.0, 0.0]);
         let mut own = Critical::new(CriticalParams {
@@ -247,7 +250,22 @@ mod tests {
             ..CriticalParams::default()
         })
         .unwrap();
-        let (_, _, c) = run(&field, &start, &mut own, 12);
+        let (_, _, c) = run(&field, &start, &mut own, 12, 0.0);
         assert_ne!(a, c);
+    }
+
+    #[test]
+    fn cell_plans_that_noise_keeps_from_coming_true_are_noticed() {
+        let (field, start) = maze();
+        let mut quiet = Gather::new(quick()).unwrap();
+        let (reached, _, _) = run(&field, &start, &mut quiet, 6000, 0.0);
+        assert_eq!(reached, start.len());
+        assert!(!quiet.derailed(), "without noise the plans come true");
+        let mut noisy = Gather::new(quick()).unwrap();
+        run(&field, &start, &mut noisy, 600, 0.5);
+        assert!(
+            noisy.derailed(),
+            "noise moves robots off their cells' plans"
+        );
     }
 }

@@ -376,6 +376,9 @@ pub struct Gather<const D: usize> {
     /// the moves chosen (a move is `pitch / speed` steps), the last move made, and
     /// whether the swarm has been aligned with the cells once.
     cell_moves: CellMoves<D>,
+    /// In the world of a lattice maze's cells: whether the swarm was where the plan
+    /// put it, at each of the last [`DERAIL_WINDOW`] decisions.
+    surprises: VecDeque<bool>,
 }
 
 impl<const D: usize> Gather<D> {
@@ -433,6 +436,7 @@ impl<const D: usize> Gather<D> {
             polisher: Polisher::lineage(0),
             first_polish: true,
             cell_moves: CellMoves::default(),
+            surprises: VecDeque::new(),
         })
     }
 }
@@ -820,7 +824,22 @@ impl<const D: usize> Gather<D> {
     }
 }
 
+/// Decisions watched, and how many of them may find the swarm off the plan, before
+/// the plans over a lattice maze's cells count as derailed (noise, robots that are
+/// not ideal): without noise the swarm is off the plan at under 1 % of them.
+const DERAIL_WINDOW: usize = 32;
+const DERAIL_LIMIT: usize = 8;
+
 impl<const D: usize> Gather<D> {
+    /// Whether the plans over a lattice maze's cells keep failing to come true: more
+    /// than a quarter of the last 32 decisions found the swarm elsewhere. The cell
+    /// moves are exact only for robots that move as the model says; `critical` then
+    /// hands the swarm to relay escorts.
+    pub fn derailed(&self) -> bool {
+        self.surprises.len() == DERAIL_WINDOW
+            && self.surprises.iter().filter(|&&s| s).count() > DERAIL_LIMIT
+    }
+
     /// The first step of move `m`: the move itself in a world of nodes, the first of
     /// its steps in the world of a lattice maze's cells (the rest are queued).
     fn emit(&mut self, world: &CellWorld<D>, m: usize, occ: &Occupied) -> [f64; D] {
@@ -890,6 +909,12 @@ impl<const D: usize> Policy<D> for Gather<D> {
                 }
             }
             let unexpected = self.predicted.as_ref() != Some(&occ);
+            if world.lattice().is_some() && self.predicted.is_some() {
+                if self.surprises.len() == DERAIL_WINDOW {
+                    self.surprises.pop_front();
+                }
+                self.surprises.push_back(unexpected);
+            }
             if unexpected && !fresh && !self.kept.is_empty() {
                 // The swarm is not where the plan put it (slide motion, noise, a closed
                 // loop): keep following the plan from where the swarm is, with the
