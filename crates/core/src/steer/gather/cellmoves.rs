@@ -184,11 +184,23 @@ mod tests {
         max_steps: usize,
         noise: f64,
     ) -> (usize, usize, Vec<[f64; 2]>) {
+        run_with(field, start, policy, max_steps, noise, None)
+    }
+
+    fn run_with(
+        field: &Field<2>,
+        start: &[[f64; 2]],
+        policy: &mut dyn Policy<2>,
+        max_steps: usize,
+        noise: f64,
+        directions: Option<usize>,
+    ) -> (usize, usize, Vec<[f64; 2]>) {
         let params = SimParams {
             speed: 2.0,
             max_steps,
             noise,
             seed: 5,
+            directions,
             ..SimParams::default()
         };
         let mut swarm = Swarm::new(field, start.to_vec()).unwrap();
@@ -232,6 +244,26 @@ mod tests {
             "{} steps against a lower bound of {bound}",
             directions.len()
         );
+    }
+
+    #[test]
+    fn an_actuator_of_eight_directions_makes_the_same_cell_moves() {
+        // The actuator's axis directions are computed (cos 90° is not exactly 0), and
+        // still count as the axes: the plan is the same as with no limit.
+        let (field, start) = maze();
+        let mut free = Gather::new(quick()).unwrap();
+        let mut eight = Gather::new(quick()).unwrap();
+        let (reached, _, a) = run_with(&field, &start, &mut free, 6000, 0.0, None);
+        let (reached8, _, b) = run_with(&field, &start, &mut eight, 6000, 0.0, Some(8));
+        assert_eq!(reached, start.len());
+        assert_eq!(reached8, start.len());
+        assert_eq!(a.len(), b.len());
+        for (u, v) in a.iter().zip(&b) {
+            assert!(
+                (u[0] - v[0]).abs() < 1e-9 && (u[1] - v[1]).abs() < 1e-9,
+                "{u:?} {v:?}"
+            );
+        }
     }
 
     #[test]

@@ -103,7 +103,9 @@ fn lattice_usable<'a, const D: usize>(ctx: &StepContext<'a, D>) -> Option<&'a La
         || (0..2 * D).all(|m| {
             let mut u = [0.0; D];
             u[m % D] = if m < D { 1.0 } else { -1.0 };
-            ctx.allowed.contains(&u)
+            ctx.allowed
+                .iter()
+                .any(|a| a.iter().zip(&u).all(|(x, y)| (x - y).abs() < 1e-9))
         });
     axes_allowed.then(|| ctx.field.grid().lattice()).flatten()
 }
