@@ -768,9 +768,10 @@ pub struct BenchArgs {
     /// Gathering: robots per map.
     #[arg(long, default_value_t = 256, value_name = "N")]
     pub gather_robots: usize,
-    /// Gathering: step limit of a run.
-    #[arg(long, default_value_t = 30_000, value_name = "N")]
-    pub gather_steps: usize,
+    /// Gathering: step limit of a run [default: 100000 with grid motion, where the
+    /// reference algorithms need up to about 32,000 steps; 3000 with slide].
+    #[arg(long, value_name = "N")]
+    pub gather_steps: Option<usize>,
     /// Gathering: the motion model (grid: 8 directions, arrival `continue`; slide:
     /// arrival `absorb`).
     #[arg(long, value_enum, default_value_t = MotionArg::Grid)]

@@ -47,13 +47,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         return Ok(());
     }
     if args.gather {
-        if args.gather_robots == 0 || args.gather_steps == 0 {
+        let motion = args.gather_motion.motion();
+        let max_steps = args.gather_steps.unwrap_or(match motion {
+            swarmsteer_core::motion::Motion::Grid => 100_000,
+            swarmsteer_core::motion::Motion::Slide => 3_000,
+        });
+        if args.gather_robots == 0 || max_steps == 0 {
             bail!("--gather-robots and --gather-steps must be at least 1");
         }
         if !(args.gather_noise.is_finite() && args.gather_noise >= 0.0) {
             bail!("--gather-noise must be a finite number ≥ 0");
         }
-        let motion = args.gather_motion.motion();
         if motion == swarmsteer_core::motion::Motion::Grid && args.gather_noise != 0.0 {
             bail!("--gather-noise: the grid world has no noise (use --gather-motion slide)");
         }
@@ -62,7 +66,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             tips: args.gather_start == crate::cli::RobotsArg::Tips,
             robots: args.gather_robots,
             noise: args.gather_noise,
-            max_steps: args.gather_steps,
+            max_steps,
         };
         let mut rows = Vec::new();
         for name in &args.gather_maps {
