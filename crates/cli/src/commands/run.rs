@@ -124,11 +124,19 @@ pub fn simulate_run(
     let mut frames = vec![frame(0, &first, None)];
     let bar = indicatif::ProgressBar::new(sim.max_steps as u64);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{prefix:>11} [{bar:30}] {pos}/{len} steps {msg}")
-            .expect("valid template")
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "{prefix:>11} {spinner} [{bar:30}] {pos}/{len} steps {elapsed} {msg}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     bar.set_prefix(policy.map_or("replay", |p| p.name()).to_string());
+    // A planner's first decision can take tens of seconds (`gather` on a large map):
+    // keep the spinner and the clock moving, and say what it is doing.
+    bar.enable_steady_tick(std::time::Duration::from_millis(250));
+    if policy.is_some() {
+        bar.set_message("planning");
+    }
     let agents = first.agents().max(1);
     let observe = |step: usize, s: &Swarm<2>, u: [f64; 2]| {
         if (step + 1) % stride == 0 {
