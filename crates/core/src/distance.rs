@@ -7,10 +7,18 @@
 //! shortest move has length 1, a bucket queue with unit-wide buckets is exact and runs
 //! in linear time (no heap).
 //!
+//! On a planar map the corner rules are taken once per map ([`Grid`] keeps, per node,
+//! a bit for each of the 16 moves that is open from it), and a node's 16 tests read
+//! five rows of five distances and are combined without a branch: the same
+//! distances, bit for bit, as the general pass, in about 30 % less time (7 ms against
+//! 10 ms for a 512² map).
+//!
 //! Accuracy: the 16 directions are at most 26.6° apart, so a path between two of them
 //! is at most `1/cos(13.3°) − 1 ≈ 2.8 %` longer than the straight line; in an empty
 //! square the measured maximum relative error is 2.7 % and the mean about 1 % (see the
 //! tests and the `bench` command). An 8-neighbourhood would allow 8.2 %.
+
+use rayon::prelude::*;
 
 use crate::grid::Grid;
 use crate::layout::box_offsets;
@@ -66,7 +74,8 @@ fn moves<const D: usize>(grid: &Grid<D>) -> Vec<Move> {
 /// free nodes not connected to the sources.
 ///
 /// # Performance
-/// Linear in the number of free nodes: about 16 relaxations per node in 2-D.
+/// Linear in the number of free nodes: 16 tests per node in 2-D, about 7 ms for a
+/// 512² map (the first call on a map also takes its open moves, about 1 ms).
 ///
 /// # Example
 /// ```
@@ -76,6 +85,16 @@ fn moves<const D: usize>(grid: &Grid<D>) -> Vec<Move> {
 /// assert_eq!(d[g.layout().index([7, 0])], 7.0);
 /// ```
 pub fn geodesic_distance<const D: usize>(grid: &Grid<D>, sources: &[usize]) -> Vec<f64> {
+    if D == 2 {
+        let open = grid.open_moves();
+        planar(grid.free_padded(), open, grid.layout().row_len(), sources)
+    } else {
+        general(grid, sources)
+    }
+}
+
+/// [`geodesic_distance`] in any dimension, checking each move's corners as it goes.
+fn general<const D: usize>(grid: &Grid<D>, sources: &[usize]) -> Vec<f64> {
     let free = grid.free_padded();
     let moves = moves(grid);
     let max_len = moves.iter().map(|m| m.length).fold(1.0, f64::max);
@@ -137,10 +156,195 @@ pub fn geodesic_distance<const D: usize>(grid: &Grid<D>, sources: &[usize]) -> V
     dist
 }
 
+/// The 16 moves of the plane as (dx, dy), in the bit order of [`open_moves`]: the rows
+/// dy = −2 ..= 2, and dx ascending in each.
+const PLANAR: [(isize, isize); 16] = [
+    (-1, -2),
+    (1, -2),
+    (-2, -1),
+    (-1, -1),
+    (0, -1),
+    (1, -1),
+    (2, -1),
+    (-1, 0),
+    (1, 0),
+    (-2, 1),
+    (-1, 1),
+    (0, 1),
+    (1, 1),
+    (2, 1),
+    (-1, 2),
+    (1, 2),
+];
+
+/// For a planar grid: per padded node, bit `k` set when the move `PLANAR[k]` is open
+/// from it (the node, its destination and every node the move passes are free); empty
+/// for other dimensions. Built once per map ([`Grid::open_moves`]), so that the
+/// distance pass checks no corners.
+pub(crate) fn open_moves<const D: usize>(grid: &Grid<D>) -> Vec<u16> {
+    if D != 2 {
+        return Vec::new();
+    }
+    let layout = grid.layout();
+    let free = grid.free_padded();
+    let all = moves(grid);
+    let planar: Vec<(isize, &[isize])> = PLANAR
+        .iter()
+        .map(|&(dx, dy)| {
+            let mut o = [0isize; D];
+            (o[0], o[1]) = (dx, dy);
+            let offset = layout.offset(o);
+            let m = all
+                .iter()
+                .find(|m| m.offset == offset)
+                .expect("a planar move");
+            (offset, m.via.as_slice())
+        })
+        .collect();
+    let mut interior = vec![false; free.len()];
+    for i in layout.interior() {
+        interior[i] = free[i];
+    }
+    (0..free.len())
+        .into_par_iter()
+        .map(|u| {
+            if !interior[u] {
+                return 0;
+            }
+            let at = |o: isize| free[(u as isize + o) as usize];
+            planar
+                .iter()
+                .enumerate()
+                .filter(|(_, (offset, via))| at(*offset) && via.iter().all(|&o| at(o)))
+                .fold(0u16, |bits, (k, _)| bits | 1 << k)
+        })
+        .collect()
+}
+
+/// [`geodesic_distance`] on a planar grid (rows of `row_len` nodes) with the open
+/// moves of every node precomputed: the same distances, bit for bit, with the 16
+/// comparisons of a node read from five rows of five and taken without a branch.
+fn planar(free: &[bool], open: &[u16], row_len: usize, sources: &[usize]) -> Vec<f64> {
+    let rl = row_len as isize;
+    let offset: [isize; 16] = PLANAR.map(|(dx, dy)| dy * rl + dx);
+    let length: [f64; 16] = PLANAR.map(|(dx, dy)| ((dx * dx + dy * dy) as f64).sqrt());
+    let (l2, l5) = (2f64.sqrt(), 5f64.sqrt());
+    // Moves are at most √5 < 3 long: four buckets, the bucket of a distance a mask.
+    const BUCKETS: usize = 4;
+    let wrap = BUCKETS - 1;
+    let mut dist = vec![UNREACHABLE; free.len()];
+    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); BUCKETS];
+    let mut queued = 0usize;
+    for &s in sources {
+        if free[s] && dist[s] != 0.0 {
+            dist[s] = 0.0;
+            buckets[0].push(s as u32);
+            queued += 1;
+        }
+    }
+    let mut k = 0usize;
+    while queued > 0 {
+        let slot = k & wrap;
+        let bucket = std::mem::take(&mut buckets[slot]);
+        queued -= bucket.len();
+        for &u in &bucket {
+            let u = u as usize;
+            let du = dist[u];
+            // An entry left behind when the node's distance fell into an earlier
+            // bucket.
+            if (du as usize) & wrap != slot {
+                continue;
+            }
+            let (d1, d2, d5) = (du + 1.0, du + l2, du + l5);
+            let row = |dy: isize| -> &[f64; 5] {
+                let a = (u as isize + dy * rl - 2) as usize;
+                dist[a..a + 5].try_into().expect("five nodes")
+            };
+            let (r0, r1, r2, r3, r4) = (row(-2), row(-1), row(0), row(1), row(2));
+            let bit = |shorter: bool, k: u32| u16::from(shorter) << k;
+            let shorter = bit(d5 < r0[1], 0)
+                | bit(d5 < r0[3], 1)
+                | bit(d5 < r1[0], 2)
+                | bit(d2 < r1[1], 3)
+                | bit(d1 < r1[2], 4)
+                | bit(d2 < r1[3], 5)
+                | bit(d5 < r1[4], 6)
+                | bit(d1 < r2[1], 7)
+                | bit(d1 < r2[3], 8)
+                | bit(d5 < r3[0], 9)
+                | bit(d2 < r3[1], 10)
+                | bit(d1 < r3[2], 11)
+                | bit(d2 < r3[3], 12)
+                | bit(d5 < r3[4], 13)
+                | bit(d5 < r4[1], 14)
+                | bit(d5 < r4[3], 15);
+            // The destinations are distinct, so no update below changes another's test.
+            let mut bits = shorter & open[u];
+            while bits != 0 {
+                let m = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let v = (u as isize + offset[m]) as usize;
+                let nd = du + length[m];
+                dist[v] = nd;
+                buckets[nd as usize & wrap].push(v as u32);
+                queued += 1;
+            }
+        }
+        // Reuse the allocation.
+        let mut bucket = bucket;
+        bucket.clear();
+        if buckets[slot].is_empty() {
+            buckets[slot] = bucket;
+        }
+        k += 1;
+    }
+    dist
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::grid::Grid2;
+
+    /// A map of random walls (with diagonal gaps and one-pixel pillars) and three
+    /// sources.
+    fn rubble(n: usize, seed: u64) -> (Grid2, Vec<usize>) {
+        let mut h = seed;
+        let mut next = move || {
+            h = h
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (h >> 33) as usize
+        };
+        let free: Vec<bool> = (0..n * n).map(|_| next() % 100 >= 30).collect();
+        let g = Grid2::new([n, n], &free).unwrap();
+        let l = g.layout().clone();
+        let sources: Vec<usize> = (0..n * n)
+            .filter(|&i| free[i])
+            .step_by(n * n / 3)
+            .map(|i| l.index([i % n, i / n]))
+            .collect();
+        (g, sources)
+    }
+
+    #[test]
+    fn the_planar_pass_gives_the_general_distances_bit_for_bit() {
+        for seed in 0..6 {
+            let (g, sources) = rubble(61 + seed as usize, seed);
+            let planar = geodesic_distance(&g, &sources);
+            let generic = general(&g, &sources);
+            assert_eq!(planar.len(), generic.len());
+            for (i, (a, b)) in planar.iter().zip(&generic).enumerate() {
+                assert_eq!(
+                    a.to_bits(),
+                    b.to_bits(),
+                    "seed {seed}, node {i}: {a} vs {b}"
+                );
+            }
+            let reached = planar.iter().filter(|d| d.is_finite()).count();
+            assert!(reached > 10, "seed {seed}: only {reached} nodes reached");
+        }
+    }
 
     #[test]
     fn sixteen_moves_with_no_corner_cutting() {

@@ -29,6 +29,8 @@ pub struct Grid<const D: usize> {
     walls: OnceLock<Arc<WallNormals<D>>>,
     /// The map's lattice, if it is a lattice maze, found on first use.
     lattice: OnceLock<Option<Lattice<D>>>,
+    /// The distance pass's open moves per node, built on first use.
+    open_moves: OnceLock<Vec<u16>>,
 }
 
 /// A planar map.
@@ -84,6 +86,7 @@ impl<const D: usize> Grid<D> {
             free_nodes,
             walls: OnceLock::new(),
             lattice: OnceLock::new(),
+            open_moves: OnceLock::new(),
         })
     }
 
@@ -123,6 +126,14 @@ impl<const D: usize> Grid<D> {
     /// `Grid::new` takes 0.02 s).
     pub fn wall_normals(&self) -> &WallNormals<D> {
         self.walls.get_or_init(|| Arc::new(WallNormals::new(self)))
+    }
+
+    /// Per padded node, the moves of the distance pass open from it, as bits (planar
+    /// maps only; empty otherwise): built on the first call and kept, about 1 ms for
+    /// a 512² map.
+    pub(crate) fn open_moves(&self) -> &[u16] {
+        self.open_moves
+            .get_or_init(|| crate::distance::open_moves(self))
     }
 
     /// The map's lattice if it is a lattice maze ([`Lattice::detect`]), found on the

@@ -115,14 +115,15 @@ pub(crate) fn directions<const D: usize>(
                 }
                 let scale = phi[i].abs().max(1.0);
                 let n = g.iter().map(|x| x * x).sum::<f64>().sqrt();
-                let geo = geodesic_direction(layout, dist, i);
+                // The geodesic descent direction only where it is used.
+                let geo = || geodesic_direction(layout, dist, i);
                 let f = if n > 1e-12 * scale {
                     g.map(|x| -x / n)
                 } else {
-                    geo
+                    geo()
                 };
                 row[xi] = match guard_rad {
-                    Some(a) => guard(f, geo, a),
+                    Some(a) => guard(f, geo(), a),
                     None => f,
                 };
             }

@@ -118,6 +118,7 @@ impl<const D: usize> FieldSolver<D> {
                     degree: 1,
                     ratio: 4.0,
                     cycles: 1,
+                    warm_cycles: 1,
                 },
             ),
             Pde::Biharmonic => (
@@ -127,6 +128,7 @@ impl<const D: usize> FieldSolver<D> {
                     degree: 1,
                     ratio: 4.0,
                     cycles: 2,
+                    warm_cycles: 1,
                 },
             ),
         };
@@ -265,7 +267,7 @@ impl<const D: usize> FieldSolver<D> {
             }
             _ => boundary_value(i),
         };
-        let solved = self.solve_masked(mask, &fixed, x0, tol)?;
+        let solved = self.solve_masked(mask, &fixed, x0, tol, warm.is_some())?;
         // φ where reachable, NaN elsewhere.
         let mut phi = solved.phi;
         phi.par_iter_mut().zip(&dist).for_each(|(p, d)| {
@@ -331,7 +333,13 @@ impl<const D: usize> FieldSolver<D> {
                 fixed[i] = boundary(layout.coords(i));
             }
         }
-        let solved = self.solve_masked(mask, &fixed, |_| 0.0, self.params.effective_tolerance())?;
+        let solved = self.solve_masked(
+            mask,
+            &fixed,
+            |_| 0.0,
+            self.params.effective_tolerance(),
+            false,
+        )?;
         let free = self.grid.free_padded();
         let phi: Vec<f64> = (0..layout.len)
             .map(|i| if free[i] { solved.phi[i] } else { f64::NAN })
@@ -347,6 +355,7 @@ impl<const D: usize> FieldSolver<D> {
         fixed: &[f64],
         x0: impl Fn(usize) -> f64 + Sync,
         tol: f64,
+        warm: bool,
     ) -> Result<Solved, CoreError> {
         let layout = self.grid.layout();
         let fine = Level::constant(layout.clone(), mask, &self.stencil);
@@ -361,7 +370,7 @@ impl<const D: usize> FieldSolver<D> {
         let (iterations, solver, levels, converged, residual) = match &self.hierarchy {
             Some(h) => {
                 // `pcg` reports the true residual of `x`.
-                let c = h.pcg(&fine, &b, &mut x, tol, self.params.max_iterations);
+                let c = h.pcg(&fine, &b, &mut x, tol, self.params.max_iterations, warm);
                 if c.residual.is_nan() || c.residual > tol.max(1e-6) {
                     return Err(CoreError::SolverFailed {
                         solver: "multigrid",

@@ -73,7 +73,7 @@ pub struct FieldParams {
     /// few nodes near stagnation points of a 512² map), in a third to two thirds of
     /// the iterations. Set it to the value of [`FieldParams::tolerance`] for re-solves
     /// as exact as a first solve.
-    /// [`FieldSolver::solve`] (and so every file output) never uses it.
+    /// [`FieldSolver::solve`](crate::FieldSolver::solve) (and so every file output) never uses it.
     pub retarget_tolerance: Option<f64>,
     /// Iteration limit of the iterative solver.
     pub max_iterations: usize,

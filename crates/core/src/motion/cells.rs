@@ -1,7 +1,7 @@
 //! The grid world as an automaton, for planners: free cells are states, the
 //! actuator's moves are letters, and a swarm is the set of occupied cells.
 //!
-//! Under [`Motion::Grid`](super::Motion::Grid) robots never interact and two robots on
+//! Under [`Motion::Grid`] robots never interact and two robots on
 //! one cell move together for good, so a planner needs only the *occupied cells* (with
 //! how many robots each holds): their number never grows, and a step is one table
 //! look-up per occupied cell. [`CellWorld`] holds that table, the target cells and the

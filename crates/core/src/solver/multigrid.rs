@@ -38,6 +38,11 @@ pub(crate) struct Smoothing {
     pub ratio: f64,
     /// Coarse corrections per level: 1 = V-cycle, 2 = W-cycle.
     pub cycles: usize,
+    /// The same for a re-solve from a warm start ([`Hierarchy::pcg`] with
+    /// `warm`): it needs fewer iterations, so cheaper cycles can pay even where more
+    /// of them are needed (the biharmonic operator on a 512² map: 16 V-cycles are
+    /// faster than 11 W-cycles, where a full solve takes 41 against 27).
+    pub warm_cycles: usize,
 }
 
 /// Coarse levels and the coarsest factorisation of one operator on one map.
@@ -102,7 +107,8 @@ impl<const D: usize> Hierarchy<D> {
     }
 
     /// Solve `A x = b` on `fine` by multigrid-preconditioned CG, from the initial
-    /// guess in `x`, until `‖b − A x‖ ≤ tol ‖b‖`.
+    /// guess in `x`, until `‖b − A x‖ ≤ tol ‖b‖`; `warm` says that `x` is a warm
+    /// start (with the cycles of [`Smoothing::warm_cycles`]).
     pub(crate) fn pcg(
         &self,
         fine: &Level<D>,
@@ -110,13 +116,20 @@ impl<const D: usize> Hierarchy<D> {
         x: &mut [f64],
         tol: f64,
         max_iterations: usize,
+        warm: bool,
     ) -> Convergence {
+        let cycles = if warm {
+            self.smoothing.warm_cycles
+        } else {
+            self.smoothing.cycles
+        };
         let n = b.len();
         let spare = self.spare.lock().ok().and_then(|mut s| s.take());
         let mut work = match spare {
             Some(w) if w.fine.r.len() == n => w,
             _ => Work::new(fine, &self.coarse),
         };
+        work.cycles = cycles;
         let c = self.pcg_with(fine, b, x, tol, max_iterations, &mut work);
         if let Ok(mut s) = self.spare.lock() {
             *s = Some(work);
@@ -182,7 +195,8 @@ impl<const D: usize> Hierarchy<D> {
         }
     }
 
-    /// One V-cycle: `z ≈ A⁻¹ r` on the finest level.
+    /// One cycle (`work.cycles` coarse corrections per level): `z ≈ A⁻¹ r` on the
+    /// finest level.
     fn vcycle(&self, fine: &Level<D>, r: &[f64], z: &mut Vec<f64>, work: &mut Work) {
         let Smoothing { degree, ratio, .. } = self.smoothing;
         fine.smooth(r, z, true, &mut work.fine, degree, ratio);
@@ -197,11 +211,8 @@ impl<const D: usize> Hierarchy<D> {
     /// Solve the coarse problem on level `l` (0 = first coarse level) for the
     /// residual `rf` of the level above it, leaving the result in `work.levels[l].x`.
     fn descend(&self, l: usize, above: &Level<D>, rf: &[f64], work: &mut Work) {
-        let Smoothing {
-            degree,
-            ratio,
-            cycles,
-        } = self.smoothing;
+        let Smoothing { degree, ratio, .. } = self.smoothing;
+        let cycles = work.cycles;
         let level = &self.coarse[l];
         {
             let w = &mut work.levels[l];
@@ -244,6 +255,8 @@ struct Work {
     ap: Vec<f64>,
     fine: Scratch,
     levels: Vec<CoarseWork>,
+    /// Coarse corrections per level in this solve's cycles.
+    cycles: usize,
 }
 
 struct CoarseWork {
@@ -269,6 +282,7 @@ impl Work {
                     s: Scratch::new(l.layout.len),
                 })
                 .collect(),
+            cycles: 1,
         }
     }
 }
@@ -954,6 +968,7 @@ mod tests {
                     degree: 1,
                     ratio: 4.0,
                     cycles: 1,
+                    warm_cycles: 1,
                 },
             ),
             (
@@ -962,6 +977,7 @@ mod tests {
                     degree: 2,
                     ratio: 6.0,
                     cycles: 2,
+                    warm_cycles: 2,
                 },
             ),
         ] {
@@ -971,7 +987,7 @@ mod tests {
             let solve = |baseline: bool| {
                 BASELINE_ONLY.store(baseline, Ordering::Relaxed);
                 let mut x = vec![0.0; layout.len];
-                let c = hierarchy.pcg(&fine, &b, &mut x, 1e-10, 100);
+                let c = hierarchy.pcg(&fine, &b, &mut x, 1e-10, 100, false);
                 BASELINE_ONLY.store(false, Ordering::Relaxed);
                 assert!(c.residual <= 1e-10, "{c:?}");
                 x
