@@ -75,7 +75,8 @@ fn moves<const D: usize>(grid: &Grid<D>) -> Vec<Move> {
 ///
 /// # Performance
 /// Linear in the number of free nodes: 16 tests per node in 2-D, about 7 ms for a
-/// 512² map (the first call on a map also takes its open moves, about 1 ms).
+/// 512² map (the first call on a map also takes its open moves, 2–3 ms;
+/// [`crate::FieldSolver::new`] takes them when it prepares the map).
 ///
 /// # Example
 /// ```
@@ -186,37 +187,47 @@ pub(crate) fn open_moves<const D: usize>(grid: &Grid<D>) -> Vec<u16> {
         return Vec::new();
     }
     let layout = grid.layout();
+    let rl = layout.row_len() as isize;
     let free = grid.free_padded();
+    // The 5×5 box around a node as bits (bit 5·(dy + 2) + (dx + 2)), and for each
+    // move the bits that must all be free: its destination and the nodes it passes.
+    let bit = |o: isize| {
+        let (dy, dx) = (
+            (o + 2 * rl + 2).div_euclid(rl) - 2,
+            (o + 2 * rl + 2).rem_euclid(rl) - 2,
+        );
+        1u32 << (5 * (dy + 2) + dx + 2)
+    };
     let all = moves(grid);
-    let planar: Vec<(isize, &[isize])> = PLANAR
+    let need: Vec<u32> = PLANAR
         .iter()
         .map(|&(dx, dy)| {
-            let mut o = [0isize; D];
-            (o[0], o[1]) = (dx, dy);
-            let offset = layout.offset(o);
+            let offset = dy * rl + dx;
             let m = all
                 .iter()
                 .find(|m| m.offset == offset)
                 .expect("a planar move");
-            (offset, m.via.as_slice())
+            m.via.iter().fold(bit(offset), |b, &o| b | bit(o))
         })
         .collect();
-    let mut interior = vec![false; free.len()];
-    for i in layout.interior() {
-        interior[i] = free[i];
-    }
+    // Free interior nodes are those of positive depth.
+    let depth = grid.depth_padded();
     (0..free.len())
         .into_par_iter()
         .map(|u| {
-            if !interior[u] {
+            if depth[u] == 0 {
                 return 0;
             }
-            let at = |o: isize| free[(u as isize + o) as usize];
-            planar
-                .iter()
+            let mut around = 0u32;
+            for dy in 0..5 {
+                let a = (u as isize + (dy - 2) * rl - 2) as usize;
+                for (dx, &f) in free[a..a + 5].iter().enumerate() {
+                    around |= u32::from(f) << (5 * dy as usize + dx);
+                }
+            }
+            need.iter()
                 .enumerate()
-                .filter(|(_, (offset, via))| at(*offset) && via.iter().all(|&o| at(o)))
-                .fold(0u16, |bits, (k, _)| bits | 1 << k)
+                .fold(0u16, |bits, (k, &n)| bits | u16::from(around & n == n) << k)
         })
         .collect()
 }

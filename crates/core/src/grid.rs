@@ -129,7 +129,7 @@ impl<const D: usize> Grid<D> {
     }
 
     /// Per padded node, the moves of the distance pass open from it, as bits (planar
-    /// maps only; empty otherwise): built on the first call and kept, about 1 ms for
+    /// maps only; empty otherwise): built on the first call and kept, 2–3 ms for
     /// a 512² map.
     pub(crate) fn open_moves(&self) -> &[u16] {
         self.open_moves

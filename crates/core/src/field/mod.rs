@@ -109,7 +109,9 @@ impl<const D: usize> FieldSolver<D> {
     pub fn new(grid: impl Into<Arc<Grid<D>>>, params: FieldParams) -> Result<Self, CoreError> {
         params.validate()?;
         let t0 = Instant::now();
-        let grid = grid.into();
+        let grid: Arc<Grid<D>> = grid.into();
+        // The distance pass's table of open moves, once per map.
+        grid.open_moves();
         let (stencil, min_depth, smoothing) = match params.pde {
             Pde::Harmonic => (
                 Stencil::laplacian(),
@@ -252,10 +254,7 @@ impl<const D: usize> FieldSolver<D> {
                 (unknown, value)
             })
             .unzip();
-        let fixed_nodes = (0..layout.len)
-            .into_par_iter()
-            .filter(|&i| dist[i].is_finite() && !mask[i])
-            .count();
+        let reachable_nodes = dist.par_iter().filter(|d| d.is_finite()).count();
         // Initial guess: δ (or the constant), or the previous φ moved by the change of
         // the boundary values where the previous field had one.
         let x0 = |i: usize| match warm {
@@ -267,27 +266,22 @@ impl<const D: usize> FieldSolver<D> {
             }
             _ => boundary_value(i),
         };
-        let solved = self.solve_masked(mask, &fixed, x0, tol, warm.is_some())?;
         // φ where reachable, NaN elsewhere.
-        let mut phi = solved.phi;
-        phi.par_iter_mut().zip(&dist).for_each(|(p, d)| {
-            if !d.is_finite() {
-                *p = f64::NAN;
-            }
-        });
+        let unreachable = |i: usize| !dist[i].is_finite();
+        let solved = self.solve_masked(mask, &fixed, x0, tol, warm.is_some(), unreachable)?;
+        let phi = solved.phi;
         let t2 = Instant::now();
         let guard = self.params.geodesic_guard_deg.map(f64::to_radians);
         let direction = gradient::directions(layout, &phi, &dist, &is_target, guard);
         let t3 = Instant::now();
-        let unreachable_nodes =
-            grid.free_nodes() - dist.par_iter().filter(|d| d.is_finite()).count();
         let stats = FieldStats {
             nodes: grid.nodes(),
             free_nodes: grid.free_nodes(),
             unknowns: solved.unknowns,
-            fixed_nodes,
+            // Every unknown is reachable.
+            fixed_nodes: reachable_nodes - solved.unknowns,
             target_nodes: target_nodes.len(),
-            unreachable_nodes,
+            unreachable_nodes: grid.free_nodes() - reachable_nodes,
             residual: solved.residual,
             iterations: solved.iterations,
             solver: solved.solver,
@@ -333,22 +327,15 @@ impl<const D: usize> FieldSolver<D> {
                 fixed[i] = boundary(layout.coords(i));
             }
         }
-        let solved = self.solve_masked(
-            mask,
-            &fixed,
-            |_| 0.0,
-            self.params.effective_tolerance(),
-            false,
-        )?;
         let free = self.grid.free_padded();
-        let phi: Vec<f64> = (0..layout.len)
-            .map(|i| if free[i] { solved.phi[i] } else { f64::NAN })
-            .collect();
-        Ok((layout.unpad_array(&phi), solved.report()))
+        let tol = self.params.effective_tolerance();
+        let solved = self.solve_masked(mask, &fixed, |_| 0.0, tol, false, |i| !free[i])?;
+        Ok((layout.unpad_array(&solved.phi), solved.report()))
     }
 
     /// Solve for the nodes in `mask` (a subset of the prepared unknowns) with the
-    /// prescribed values `fixed` elsewhere, starting from `x0` on the unknowns.
+    /// prescribed values `fixed` elsewhere, starting from `x0` on the unknowns (a
+    /// warm start when `warm`); φ is NaN where `nan(node)`.
     fn solve_masked(
         &self,
         mask: Vec<bool>,
@@ -356,17 +343,23 @@ impl<const D: usize> FieldSolver<D> {
         x0: impl Fn(usize) -> f64 + Sync,
         tol: f64,
         warm: bool,
+        nan: impl Fn(usize) -> bool + Sync,
     ) -> Result<Solved, CoreError> {
         let layout = self.grid.layout();
         let fine = Level::constant(layout.clone(), mask, &self.stencil);
+        // b = −A·fixed, and the initial guess, in one pass after the product.
         let mut b = vec![0.0; layout.len];
         fine.apply(fixed, None, &mut b);
-        b.par_iter_mut().for_each(|v| *v = -*v);
-        let x: Vec<f64> = (0..layout.len)
-            .into_par_iter()
-            .map(|i| if fine.mask[i] { x0(i) } else { 0.0 })
-            .collect();
-        let mut x = x;
+        let mut x = vec![0.0; layout.len];
+        x.par_iter_mut()
+            .zip(b.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (x, b))| {
+                *b = -*b;
+                if fine.mask[i] {
+                    *x = x0(i);
+                }
+            });
         let (iterations, solver, levels, converged, residual) = match &self.hierarchy {
             Some(h) => {
                 // `pcg` reports the true residual of `x`.
@@ -398,11 +391,13 @@ impl<const D: usize> FieldSolver<D> {
                 (0, "direct", 1, true, residual)
             }
         };
-        let phi = x
-            .par_iter()
-            .zip(&fine.mask)
-            .zip(fixed)
-            .map(|((&x, &m), &f)| if m { x } else { f })
+        let phi = (0..layout.len)
+            .into_par_iter()
+            .map(|i| match (nan(i), fine.mask[i]) {
+                (true, _) => f64::NAN,
+                (false, true) => x[i],
+                (false, false) => fixed[i],
+            })
             .collect();
         Ok(Solved {
             phi,
