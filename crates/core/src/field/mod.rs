@@ -205,9 +205,9 @@ impl<const D: usize> FieldSolver<D> {
     /// As [`FieldSolver::solve`].
     ///
     /// # Performance
-    /// On a 512² map on two idle cores (`swarmsteer bench`, *new target s*, distance
-    /// and directions included): about 25 ms harmonic (5 iterations) and 60 ms
-    /// biharmonic (11), against 35 ms and 130 ms for a full solve.
+    /// On a 512² map on two idle cores (distance and directions included): about
+    /// 21 ms harmonic (5 iterations; 7 ms of it the distance pass) and 50 ms
+    /// biharmonic (16 V-cycles), against 35 ms and 130 ms for a full solve.
     pub fn retarget(&self, previous: &Field<D>, target: &Target<D>) -> Result<Field<D>, CoreError> {
         let warm = (previous.phi.len() == self.grid.layout().len
             && previous.grid.shape() == self.grid.shape())
