@@ -232,6 +232,13 @@ pub(crate) fn open_moves<const D: usize>(grid: &Grid<D>) -> Vec<u16> {
         .collect()
 }
 
+// The planar pass reads two nodes beyond a free node on every side: a narrower
+// padding would index outside the arrays.
+const _: () = assert!(
+    crate::grid::PAD >= 2,
+    "the planar distance pass needs a padding of 2"
+);
+
 /// [`geodesic_distance`] on a planar grid (rows of `row_len` nodes) with the open
 /// moves of every node precomputed: the same distances, bit for bit, with the 16
 /// comparisons of a node read from five rows of five and taken without a branch.
