@@ -568,6 +568,111 @@ fn pair_bound(field: &swarmsteer_core::Field<2>, start: &[[f64; 2]]) -> Option<u
         .map(|b| b as usize)
 }
 
+/// The lower bounds of one gathering benchmark map (grid motion, 8 directions).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BoundRow {
+    /// Benchmark map name.
+    pub map: String,
+    /// Free pixels.
+    pub free: usize,
+    /// Robots (uniform over the free pixels, as in the gathering table).
+    pub robots: usize,
+    /// The largest remaining distance minus the target radius, in steps.
+    pub lower_bound: usize,
+    /// The pair bound; null when its table is too large.
+    pub pair_bound: Option<usize>,
+    /// Robots in the subset searched.
+    pub subset: usize,
+    /// The subset bound (see `swarmsteer_core::motion::cells::subset_steps`); null
+    /// without a pair table.
+    pub subset_bound: Option<usize>,
+    /// Whether the subset bound is the subset's exact count (else a proven bound on
+    /// it: the search's budget ran out).
+    pub exact: bool,
+    /// States the subset's search expanded.
+    pub expanded: usize,
+    /// Seconds for the pair table and the search.
+    pub seconds: f64,
+}
+
+/// The lower bounds of benchmark map `name` with `robots` robots: the subset bound of
+/// the `k` robots hardest to gather together, from at most `budget` expanded states.
+pub fn gather_bounds(
+    name: &str,
+    robots: usize,
+    k: usize,
+    budget: usize,
+) -> anyhow::Result<BoundRow> {
+    use swarmsteer_core::motion::cells::{CellWorld, PairSteps, hardest_subset, subset_steps};
+    let map = gather_map(name)?;
+    let start = map.robots_uniform(robots, 1, map.target_radius);
+    let target = Target {
+        position: map.target,
+        radius: map.target_radius,
+    };
+    let free = map.canvas.free_count();
+    let solver = FieldSolver::new(map.canvas.into_grid(), FieldParams::default())?;
+    let field = solver.solve(&target)?;
+    let t0 = Instant::now();
+    let world = CellWorld::new(&field, &swarmsteer_core::steer::evenly_spaced(8));
+    let occ = world.occupied(start.iter().copied());
+    let lower_bound = world.lower_bound(&occ) as usize;
+    let mut row = BoundRow {
+        map: name.to_string(),
+        free,
+        robots,
+        lower_bound,
+        pair_bound: None,
+        subset: k,
+        subset_bound: None,
+        exact: false,
+        expanded: 0,
+        seconds: 0.0,
+    };
+    if let Some(pairs) = PairSteps::new(&world, PAIR_TABLE_BYTES) {
+        let Some(pair) = pairs.bound(&occ) else {
+            anyhow::bail!("{name}: some robots can never be gathered");
+        };
+        row.pair_bound = Some(pair as usize);
+        let subset = hardest_subset(&pairs, &occ, k)
+            .ok_or_else(|| anyhow::anyhow!("{name}: some robots can never be gathered"))?;
+        if let Some(found) = subset_steps(&world, &pairs, &subset, budget)? {
+            row.subset_bound = Some(found.steps as usize);
+            row.exact = found.exact;
+            row.expanded = found.expanded;
+        }
+    }
+    row.seconds = t0.elapsed().as_secs_f64();
+    Ok(row)
+}
+
+/// The bound rows as a Markdown table.
+pub fn bound_table(rows: &[BoundRow]) -> String {
+    let mut s = String::from(
+        "| map | free px | robots | lower bound | pair bound | subset | subset bound | states expanded | s |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    for r in rows {
+        let bound = match (r.subset_bound, r.exact) {
+            (Some(b), true) => b.to_string(),
+            (Some(b), false) => format!("≥ {b}"),
+            (None, _) => "–".to_string(),
+        };
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.1} |\n",
+            r.map,
+            r.free,
+            r.robots,
+            r.lower_bound,
+            r.pair_bound.map_or("–".to_string(), |b| b.to_string()),
+            r.subset,
+            bound,
+            r.expanded,
+            r.seconds
+        ));
+    }
+    s
+}
+
 /// One row as a Markdown table line.
 pub fn gather_line(r: &GatherRow) -> String {
     let opt = |v: Option<usize>| v.map_or("never".to_string(), |s| s.to_string());

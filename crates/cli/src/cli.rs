@@ -782,6 +782,20 @@ pub struct BenchArgs {
     /// Gathering: noise σ, px per step (slide motion only).
     #[arg(long, default_value_t = 0.0, value_name = "SIGMA")]
     pub gather_noise: f64,
+    /// Instead: the lower bounds of the gathering table. On each map of
+    /// --gather-maps, --gather-robots robots uniform over it (as in --gather), grid
+    /// motion with 8 directions: the lower bound, the pair bound (maps of up to about
+    /// 32,000 free pixels) and the subset bound, the exact steps for the
+    /// --bound-subset robots hardest to gather together, found by A* (a proven lower
+    /// bound, marked ≥, when --bound-budget states are expanded first).
+    #[arg(long)]
+    pub gather_bounds: bool,
+    /// Bounds: robots in the subset (2–7).
+    #[arg(long, default_value_t = 3, value_name = "K")]
+    pub bound_subset: usize,
+    /// Bounds: states the subset's search may expand (about 40 bytes each).
+    #[arg(long, default_value_t = 30_000_000, value_name = "N")]
+    pub bound_budget: usize,
     /// Instead: the closed loop's answer times. On each map of --gather-maps,
     /// --control-robots robots uniform over it are steered for --control-steps
     /// observations by `critical` (slide motion) and `gather` (grid motion) under the

@@ -1873,3 +1873,39 @@ fn the_committed_2048_maze_is_the_one_maps_draws_and_its_scenario_spreads_10000_
     assert_eq!((sc.sim.speed, sc.sim.max_steps), (2.0, 3310));
     assert_eq!(sc.sim.motion, swarmsteer_core::motion::Motion::Slide);
 }
+
+#[test]
+fn the_bounds_table_orders_its_bounds_and_refuses_a_bad_subset() {
+    let o = swarmsteer(&[
+        "bench",
+        "--gather-bounds",
+        "--gather-maps",
+        "vessel-100",
+        "--gather-robots",
+        "64",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let row = &rows[0];
+    assert_eq!(row["map"], "vessel-100");
+    let (lower, pair, subset) = (
+        row["lower_bound"].as_u64().unwrap(),
+        row["pair_bound"].as_u64().unwrap(),
+        row["subset_bound"].as_u64().unwrap(),
+    );
+    // Each bound holds for more robots at once than the one before.
+    assert!(lower <= pair && pair <= subset, "{row}");
+    assert_eq!(
+        row["exact"], true,
+        "three robots on a 100² tree fit the budget"
+    );
+    usage_error(
+        &["bench", "--gather-bounds", "--bound-subset", "x"],
+        &["bound-subset"],
+    );
+    fails_with(
+        &["bench", "--gather-bounds", "--bound-subset", "9"],
+        &["--bound-subset", "2 to 7"],
+    );
+}

@@ -46,6 +46,34 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
         return Ok(());
     }
+    if args.gather_bounds {
+        if !(2..=7).contains(&args.bound_subset) {
+            bail!(
+                "--bound-subset must be from 2 to 7 robots, found {}",
+                args.bound_subset
+            );
+        }
+        if args.gather_robots == 0 {
+            bail!("--gather-robots must be at least 1");
+        }
+        let mut rows = Vec::new();
+        for name in &args.gather_maps {
+            let row = crate::bench::gather_bounds(
+                name,
+                args.gather_robots,
+                args.bound_subset,
+                args.bound_budget,
+            )?;
+            eprint!("{}", crate::bench::bound_table(std::slice::from_ref(&row)));
+            rows.push(row);
+        }
+        if args.json {
+            outln!("{}", serde_json::to_string_pretty(&rows)?);
+        } else {
+            outln!("{}", crate::bench::bound_table(&rows).trim_end());
+        }
+        return Ok(());
+    }
     if args.gather {
         let motion = args.gather_motion.motion();
         let max_steps = args.gather_steps.unwrap_or(match motion {

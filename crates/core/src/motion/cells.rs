@@ -21,8 +21,10 @@ use super::{Motion, RobotModel, Rollout};
 use crate::lattice::Lattice;
 
 mod pairs;
+mod subset;
 
 pub use pairs::PairSteps;
+pub use subset::{SubsetBound, hardest_subset, subset_steps};
 
 /// "No cell" / "unreachable" marker.
 pub const NONE: u32 = u32::MAX;
