@@ -793,7 +793,7 @@ pub struct BenchArgs {
     /// Bounds: robots in the subset (2–7).
     #[arg(long, default_value_t = 3, value_name = "K")]
     pub bound_subset: usize,
-    /// Bounds: states the subset's search may expand (about 40 bytes each).
+    /// Bounds: states the subset's search may expand (about 100 bytes of memory each).
     #[arg(long, default_value_t = 30_000_000, value_name = "N")]
     pub bound_budget: usize,
     /// Instead: the closed loop's answer times. On each map of --gather-maps,

@@ -143,7 +143,7 @@ fn pair_bound(pairs: &PairSteps, s: &[u32]) -> Option<u32> {
 
 /// The fewest moves after which every robot on `cells` is inside the target at once
 /// (see the module documentation), expanding at most `budget` states (memory: about
-/// 40 bytes per state). `Ok(None)` when no sequence gathers them.
+/// 100 bytes per expanded state, the states queued included). `Ok(None)` when no sequence gathers them.
 ///
 /// # Errors
 /// [`CoreError::InvalidParameter`] when `pairs` is not the table of `world`, a cell is
