@@ -614,6 +614,17 @@ pub fn gather_bounds(
     let solver = FieldSolver::new(map.canvas.into_grid(), FieldParams::default())?;
     let field = solver.solve(&target)?;
     let t0 = Instant::now();
+    let bar = indicatif::ProgressBar::new(budget as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{prefix:>11} {spinner} [{bar:30}] {pos}/{len} states {elapsed} {msg}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(name.to_string());
+    bar.enable_steady_tick(std::time::Duration::from_millis(250));
+    bar.set_message("pair table");
     let world = CellWorld::new(&field, &swarmsteer_core::steer::evenly_spaced(8));
     let occ = world.occupied(start.iter().copied());
     let lower_bound = world.lower_bound(&occ) as usize;
@@ -636,12 +647,18 @@ pub fn gather_bounds(
         row.pair_bound = Some(pair as usize);
         let subset = hardest_subset(&pairs, &occ, k)
             .ok_or_else(|| anyhow::anyhow!("{name}: some robots can never be gathered"))?;
-        if let Some(found) = subset_steps(&world, &pairs, &subset, budget)? {
+        bar.set_message(format!("bound ≥ {pair}"));
+        let progress = |expanded: usize, bound: u32| {
+            bar.set_position(expanded as u64);
+            bar.set_message(format!("bound ≥ {bound}"));
+        };
+        if let Some(found) = subset_steps(&world, &pairs, &subset, budget, progress)? {
             row.subset_bound = Some(found.steps as usize);
             row.exact = found.exact;
             row.expanded = found.expanded;
         }
     }
+    bar.finish_and_clear();
     row.seconds = t0.elapsed().as_secs_f64();
     Ok(row)
 }

@@ -143,7 +143,9 @@ fn pair_bound(pairs: &PairSteps, s: &[u32]) -> Option<u32> {
 
 /// The fewest moves after which every robot on `cells` is inside the target at once
 /// (see the module documentation), expanding at most `budget` states (memory: about
-/// 100 bytes per expanded state, the states queued included). `Ok(None)` when no sequence gathers them.
+/// 100 bytes per expanded state, the states queued included), and telling `progress`
+/// the states expanded and the bound proven so far every 65,536 states. `Ok(None)`
+/// when no sequence gathers them.
 ///
 /// # Errors
 /// [`CoreError::InvalidParameter`] when `pairs` is not the table of `world`, a cell is
@@ -154,6 +156,7 @@ pub fn subset_steps<const D: usize>(
     pairs: &PairSteps,
     cells: &[u32],
     budget: usize,
+    mut progress: impl FnMut(usize, u32),
 ) -> Result<Option<SubsetBound>, CoreError> {
     let n = world.cells();
     if pairs.cells() != n {
@@ -226,6 +229,9 @@ pub fn subset_steps<const D: usize>(
             }));
         }
         expanded += 1;
+        if expanded % (1 << 16) == 0 {
+            progress(expanded, f as u32);
+        }
         for m in 0..world.moves() {
             let next = &mut next[..here.len()];
             for (t, &c) in next.iter_mut().zip(&here) {
@@ -344,7 +350,7 @@ mod tests {
         });
         let mut stronger = 0;
         for subset in subsets {
-            let found = subset_steps(&world, &pairs, &subset, usize::MAX)
+            let found = subset_steps(&world, &pairs, &subset, usize::MAX, |_, _| {})
                 .expect("a valid search")
                 .expect("the comb is connected");
             assert!(found.exact);
@@ -367,11 +373,11 @@ mod tests {
         let pairs = PairSteps::new(&world, 1 << 24).expect("a pair table");
         for (i, &a) in cells.iter().enumerate().step_by(7) {
             let b = cells[(i * 13 + 5) % cells.len()];
-            let found = subset_steps(&world, &pairs, &[a, b], usize::MAX)
+            let found = subset_steps(&world, &pairs, &[a, b], usize::MAX, |_, _| {})
                 .expect("a valid search")
                 .expect("connected");
             assert_eq!(Some(found.steps), pairs.get(a, b));
-            let alone = subset_steps(&world, &pairs, &[a, a], usize::MAX)
+            let alone = subset_steps(&world, &pairs, &[a, a], usize::MAX, |_, _| {})
                 .expect("a valid search")
                 .expect("connected");
             assert_eq!(alone.cells, vec![a]);
@@ -391,13 +397,13 @@ mod tests {
         );
         let subset = hardest_subset(&pairs, &occ, 4).expect("gatherable");
         assert_eq!(subset.len(), 4);
-        let exact = subset_steps(&world, &pairs, &subset, usize::MAX)
+        let exact = subset_steps(&world, &pairs, &subset, usize::MAX, |_, _| {})
             .expect("a valid search")
             .expect("connected");
         let pair = pairs.bound(&occ).expect("gatherable");
         assert!(exact.steps >= pair);
         for budget in [0, 1, 10, 100] {
-            let cut = subset_steps(&world, &pairs, &subset, budget)
+            let cut = subset_steps(&world, &pairs, &subset, budget, |_, _| {})
                 .expect("a valid search")
                 .expect("connected");
             assert!(cut.expanded <= budget);
@@ -431,8 +437,8 @@ mod tests {
         let (world, _) = comb();
         let pairs = PairSteps::new(&world, 1 << 24).expect("a pair table");
         let outside = world.cells() as u32;
-        assert!(subset_steps(&world, &pairs, &[0, outside], 10).is_err());
+        assert!(subset_steps(&world, &pairs, &[0, outside], 10, |_, _| {}).is_err());
         let many: Vec<u32> = (0..40).collect();
-        assert!(subset_steps(&world, &pairs, &many, 10).is_err());
+        assert!(subset_steps(&world, &pairs, &many, 10, |_, _| {}).is_err());
     }
 }
