@@ -350,14 +350,26 @@ fn an_overall_memory_limit_bounds_the_pair_table_and_nothing_else() {
 
 #[test]
 fn an_interactive_run_caps_the_first_polish_and_the_pair_table() {
-    use swarmsteer_core::steer::{INTERACTIVE_PAIR_MB, INTERACTIVE_POLISH};
+    use swarmsteer_core::steer::{
+        INTERACTIVE_BACKWARD_WIDTH, INTERACTIVE_PAIR_MB, INTERACTIVE_POLISH,
+    };
     let Ok(PolicySpec::Gather(p)) = PolicySpec::from_name("gather").map(PolicySpec::interactive)
     else {
         panic!("gather stays gather");
     };
     assert_eq!(
-        (p.polish_first, p.polish_lineages, p.pair_table_mb),
-        (INTERACTIVE_POLISH, 1, INTERACTIVE_PAIR_MB)
+        (
+            p.polish_first,
+            p.polish_lineages,
+            p.pair_table_mb,
+            p.backward_width
+        ),
+        (
+            INTERACTIVE_POLISH,
+            1,
+            INTERACTIVE_PAIR_MB,
+            INTERACTIVE_BACKWARD_WIDTH
+        )
     );
     assert_eq!(p.run_lengths, GatherParams::default().run_lengths);
     // Budgets already below the caps are kept.
@@ -365,6 +377,7 @@ fn an_interactive_run_caps_the_first_polish_and_the_pair_table() {
         polish_first: 10,
         polish_lineages: 1,
         pair_table_mb: 1,
+        backward_width: 8,
         ..GatherParams::default()
     });
     assert_eq!(small.clone().interactive(), small);
@@ -429,6 +442,38 @@ fn polishing_the_kept_sequence_makes_gathering_shorter_here() {
     assert!(
         polished < unpolished,
         "polished {polished}, unpolished {unpolished}"
+    );
+}
+
+#[test]
+fn the_backward_search_gives_a_shorter_first_plan_on_any_thread_count() {
+    // Unpolished, so that the plans are the pilot's from its first sequence: the
+    // backward search's (the default) or the escort rollout's.
+    let (field, start) = vessel(64);
+    let plan = |width: usize, threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut p = Gather::<2>::new(GatherParams {
+                polish_first: 0,
+                polish_step: 0,
+                backward_width: width,
+                ..GatherParams::default()
+            })
+            .unwrap();
+            gathered_by(&field, &start, &mut p)
+        })
+    };
+    let (backward, bound) = plan(GatherParams::default().backward_width, 1);
+    let (escort, _) = plan(0, 2);
+    let (backward, escort) = (backward.unwrap(), escort.unwrap());
+    assert!(backward >= bound);
+    assert!(backward < escort, "backward {backward}, escort {escort}");
+    assert_eq!(
+        plan(GatherParams::default().backward_width, 3).0,
+        Some(backward)
     );
 }
 

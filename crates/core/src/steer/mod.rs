@@ -41,7 +41,7 @@ pub use average::Average;
 pub use critical::{Critical, CriticalParams};
 pub use escort::{EscortParams, Escorted};
 pub use farthest::Farthest;
-pub use gather::{Dsp, Gather, GatherParams, MinSum, Mte};
+pub use gather::{Dsp, Gather, GatherParams, MinSum, Mte, backward_sequence};
 pub use lookahead::{Lookahead, LookaheadParams};
 pub use mean_shift::{MeanShift, MeanShiftParams};
 pub use relay::{Relay, RelayParams};
@@ -203,6 +203,10 @@ pub const INTERACTIVE_POLISH: u64 = 250;
 /// [`PolicySpec::interactive`]).
 pub const INTERACTIVE_PAIR_MB: usize = 16;
 
+/// `gather`'s backward search width in an interactive run (see
+/// [`PolicySpec::interactive`]).
+pub const INTERACTIVE_BACKWARD_WIDTH: usize = 32;
+
 impl PolicySpec {
     /// The policies `--policy all` compares under a motion model: the steering
     /// policies under slide motion; the gathering planners, `critical` and the
@@ -252,7 +256,8 @@ impl PolicySpec {
     /// [`INTERACTIVE_POLISH`] million cell moves in one lineage (about half a second
     /// on two cores instead of 20–60 s) and builds a pair table of at most
     /// [`INTERACTIVE_PAIR_MB`] MB (maps of up to about 4,000 free cells; the full
-    /// table takes up to 20 s to build). The plans can be longer; what the viewer
+    /// table takes up to 20 s to build), and searches its first sequence backwards
+    /// with [`INTERACTIVE_BACKWARD_WIDTH`] preimages per length. The plans can be longer; what the viewer
     /// exports says which parameters it ran. Other policies are returned as they are.
     pub fn interactive(self) -> Self {
         match self {
@@ -260,6 +265,7 @@ impl PolicySpec {
                 p.polish_first = p.polish_first.min(INTERACTIVE_POLISH);
                 p.polish_lineages = 1;
                 p.pair_table_mb = p.pair_table_mb.min(INTERACTIVE_PAIR_MB);
+                p.backward_width = p.backward_width.min(INTERACTIVE_BACKWARD_WIDTH);
                 Self::Gather(p)
             }
             other => other,

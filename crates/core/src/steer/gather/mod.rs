@@ -13,12 +13,14 @@
 //! * `min-sum` — greedy descent of the summed step counts with MTE merges when it
 //!   stalls ([`MinSum`], the same paper's MSTE);
 //! * `gather` — ours, the pilot method over runs of one or two moves with a complete
-//!   rollout ([`Gather`]).
+//!   rollout ([`Gather`]), from a first sequence searched backwards from the target
+//!   ([`backward_sequence`]).
 //!
 //! The first three merge every robot into one cell and then walk it home; they are
 //! complete on any connected map and are here as the references every comparison
 //! needs.
 
+mod backward;
 mod cellmoves;
 mod dsp;
 mod mte;
@@ -31,6 +33,7 @@ use crate::motion::cells::{CellWorld, NONE, Occupied};
 use super::{Held, Policy, StepContext, evenly_spaced_nd};
 use cellmoves::CellMoves;
 
+pub use backward::backward_sequence;
 pub use dsp::Dsp;
 pub use mte::{MinSum, Mte};
 pub use pilot::{Gather, GatherParams};

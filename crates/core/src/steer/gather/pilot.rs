@@ -18,8 +18,13 @@
 //! farthest cell and the occupied cell hardest to gather with it walk in together
 //! along a shortest sequence for the two, which stops bringing one home from pushing
 //! its partner out; the candidates then also include such pair escorts.
-//! Escorts can cycle under `continue` arrival, so when the first one does not end
-//! within 32 times the lower bound the first sequence is DSP's, which always ends.
+//! The first kept sequence comes from a search *backwards* from the target (see the
+//! `backward` module: the sets of cells that a sequence brings home, grown move by
+//! move) in the grid world, when that is shorter than the escort rollout's; it is a
+//! third to a fifth as long on the dispersed swarms of the benchmark. Escorts can
+//! cycle under `continue` arrival, so when the first one does not end within 32
+//! times the lower bound and the backward search finds nothing shorter, the first
+//! sequence is DSP's, which always ends.
 //!
 //! In the grid world the kept sequence is also *polished* at every step (see the
 //! `polish` module): a local search edits it anywhere, not only at its start, may
@@ -57,6 +62,7 @@ use crate::error::CoreError;
 use crate::motion::cells::{CellWorld, Occupied, PairSteps};
 use crate::steer::{Held, Policy, StepContext, snap};
 
+use super::backward::backward_sequence;
 use super::cellmoves::CellMoves;
 use super::dsp::DspDecider;
 use super::polish::Polisher;
@@ -116,6 +122,12 @@ pub struct GatherParams {
     /// so a polish still never makes the kept sequence longer. With 0 only edits no
     /// longer than the shortest are taken. From 0 to 1.
     pub polish_slack: f64,
+    /// Preimages kept per length by the backward search that makes the first
+    /// sequence in the grid world ([`backward_sequence`](crate::steer::backward_sequence);
+    /// 0: the escort rollout's instead). Wider is slower and mostly shorter (on
+    /// `vessel-100` 332 / 311 / 306 / 300 moves with 64 / 256 / 1,024 / 4,096). Not
+    /// under a time budget, where the first sequence must come at once.
+    pub backward_width: usize,
 }
 
 impl Default for GatherParams {
@@ -132,6 +144,7 @@ impl Default for GatherParams {
             polish_step: 40,
             polish_lineages: 4,
             polish_slack: 0.05,
+            backward_width: 256,
         }
     }
 }
@@ -597,15 +610,34 @@ fn prefixes<const D: usize>(
 }
 
 impl<const D: usize> Gather<D> {
-    /// A complete sequence from `occ`: the escort rollout, or DSP (which always ends)
-    /// when the escort does not end within 32 times the lower bound.
-    fn initial(world: &CellWorld<D>, pairs: Option<&PairSteps>, occ: &Occupied) -> VecDeque<u8> {
+    /// A complete sequence from `occ`: in the grid world the backward search's when
+    /// it is shorter than the escort rollout's, else the escort rollout's, or DSP's
+    /// (which always ends) when the escort does not end within 32 times the lower
+    /// bound.
+    fn initial(
+        world: &CellWorld<D>,
+        pairs: Option<&PairSteps>,
+        occ: &Occupied,
+        width: usize,
+        deadline: Option<Instant>,
+    ) -> VecDeque<u8> {
         // Under `continue` arrival escorts can cycle (bringing one cell home pushes
         // another out): give up on them well before DSP, which always ends.
         let cap = 32 * world.lower_bound(occ) as usize + 64;
         let mut stamps = Stamps::new(world.cells());
-        if let Some(e) = escort_rollout(world, pairs, &occ.cells, cap, &mut stamps, None) {
-            return e.into();
+        let escort = escort_rollout(world, pairs, &occ.cells, cap, &mut stamps, None);
+        // In the grid world and without a time budget (it takes seconds on the larger
+        // maps), the backward search: on dispersed swarms its sequences are a fifth
+        // to a third of the escort's.
+        let grid_world = world.is_lattice() && world.lattice().is_none();
+        let back = (grid_world && deadline.is_none())
+            .then(|| {
+                let cap = escort.as_ref().map_or(cap, Vec::len);
+                backward_sequence(world, &occ.cells, width, cap, None)
+            })
+            .flatten();
+        if let Some(s) = back.or(escort) {
+            return s.into();
         }
         roll_out(
             &mut DspDecider::default(),
@@ -932,7 +964,13 @@ impl<const D: usize> Policy<D> for Gather<D> {
                 self.first_polish = true;
             }
             if fresh || self.kept.is_empty() {
-                self.kept = Self::initial(world, self.pairs.as_ref(), &occ);
+                self.kept = Self::initial(
+                    world,
+                    self.pairs.as_ref(),
+                    &occ,
+                    self.params.backward_width,
+                    ctx.deadline,
+                );
                 self.committed = 0;
                 self.failures = 0;
             }
