@@ -385,6 +385,9 @@ pub struct Gather<const D: usize> {
     /// polish in this world is still to come.
     polisher: Polisher,
     first_polish: bool,
+    /// The forward first sequence (escort or DSP) when the kept one came from the
+    /// backward search: where half the lineages of the first polish start.
+    forward: Option<VecDeque<u8>>,
     /// In the world of a lattice maze's cells: the steps of motion still to make for
     /// the moves chosen (a move is `pitch / speed` steps), the last move made, and
     /// whether the swarm has been aligned with the cells once.
@@ -448,6 +451,7 @@ impl<const D: usize> Gather<D> {
             escort: None,
             polisher: Polisher::lineage(0),
             first_polish: true,
+            forward: None,
             cell_moves: CellMoves::default(),
             surprises: VecDeque::new(),
         })
@@ -613,14 +617,15 @@ impl<const D: usize> Gather<D> {
     /// A complete sequence from `occ`: in the grid world the backward search's when
     /// it is shorter than the escort rollout's, else the escort rollout's, or DSP's
     /// (which always ends) when the escort does not end within 32 times the lower
-    /// bound.
+    /// bound. With the backward search's, the forward one (escort or DSP) comes too,
+    /// for half the lineages of the first polish.
     fn initial(
         world: &CellWorld<D>,
         pairs: Option<&PairSteps>,
         occ: &Occupied,
         width: usize,
         deadline: Option<Instant>,
-    ) -> VecDeque<u8> {
+    ) -> (VecDeque<u8>, Option<VecDeque<u8>>) {
         // Under `continue` arrival escorts can cycle (bringing one cell home pushes
         // another out): give up on them well before DSP, which always ends.
         let cap = 32 * world.lower_bound(occ) as usize + 64;
@@ -636,17 +641,16 @@ impl<const D: usize> Gather<D> {
                 backward_sequence(world, &occ.cells, width, cap, None)
             })
             .flatten();
-        if let Some(s) = back.or(escort) {
-            return s.into();
+        let forward = || {
+            escort.clone().unwrap_or_else(|| {
+                let cap = 64 * world.cells().max(64);
+                roll_out(&mut DspDecider::default(), world, occ, cap).unwrap_or_default()
+            })
+        };
+        match back {
+            Some(b) => (b.into(), Some(forward().into())),
+            None => (forward().into(), None),
         }
-        roll_out(
-            &mut DspDecider::default(),
-            world,
-            occ,
-            64 * world.cells().max(64),
-        )
-        .unwrap_or_default()
-        .into()
     }
 
     /// Replace the kept sequence by a shorter one through a candidate prefix, if any;
@@ -708,8 +712,9 @@ impl<const D: usize> Gather<D> {
     /// milliseconds on the larger maps, and most answers would no longer come at once.
     fn polish(&mut self, world: &CellWorld<D>, occ: &Occupied, deadline: Option<Instant>) {
         let first = std::mem::take(&mut self.first_polish);
+        let forward = self.forward.take();
         if first && deadline.is_none() && self.params.polish_lineages > 1 {
-            self.polish_lineages(world, occ);
+            self.polish_lineages(world, occ, forward);
             return;
         }
         let millions = if first {
@@ -737,7 +742,12 @@ impl<const D: usize> Gather<D> {
     /// local searches: each round gives every lineage still in the same work, then
     /// keeps the shorter half (the earlier lineage on ties), until one is left. The
     /// rounds together make `polish_first` cell moves.
-    fn polish_lineages(&mut self, world: &CellWorld<D>, occ: &Occupied) {
+    fn polish_lineages(
+        &mut self,
+        world: &CellWorld<D>,
+        occ: &Occupied,
+        forward: Option<VecDeque<u8>>,
+    ) {
         let k = self.params.polish_lineages;
         // Lineages polished over all rounds: k + ⌈k/2⌉ + … + 1.
         let mut runs = 0;
@@ -751,8 +761,14 @@ impl<const D: usize> Gather<D> {
         }
         let work = self.params.polish_first.saturating_mul(1_000_000) / runs as u64;
         let pairs = self.pairs.as_ref();
+        // Odd lineages start from the forward sequence when there is one: the backward
+        // search's is the shorter start, but on some maps not the better to polish.
+        let start = |i: usize| match &forward {
+            Some(f) if i % 2 == 1 => f.clone(),
+            _ => self.kept.clone(),
+        };
         let mut alive: Vec<(usize, Polisher, VecDeque<u8>)> = (0..k)
-            .map(|i| (i, Polisher::lineage(i), self.kept.clone()))
+            .map(|i| (i, Polisher::lineage(i), start(i)))
             .collect();
         loop {
             for (_, polisher, kept) in &mut alive {
@@ -964,7 +980,7 @@ impl<const D: usize> Policy<D> for Gather<D> {
                 self.first_polish = true;
             }
             if fresh || self.kept.is_empty() {
-                self.kept = Self::initial(
+                (self.kept, self.forward) = Self::initial(
                     world,
                     self.pairs.as_ref(),
                     &occ,
