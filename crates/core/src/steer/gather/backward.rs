@@ -7,7 +7,8 @@
 //! (the empty sequence) and puts moves in front, keeping the `width` largest
 //! preimages at each length (more occupied cells held first on ties), until one
 //! holds them all. A preimage met before is never kept again: the shorter sequence
-//! to it is already in the search.
+//! to it is already in the search (preimages are told apart by a 64-bit hash; a
+//! collision only drops a candidate, and the result is a true sequence either way).
 //!
 //! Forward, a planner must first see that pressing cells against walls will later
 //! let them go home together; backward, the preimage simply grows wherever a move
@@ -257,7 +258,7 @@ type Scored = (u32, u32, u64, u32, u8);
 /// A sequence of moves that takes every cell of `cells` into the target of
 /// `world`, found by a beam search backwards from the target over the sets of cells
 /// that a sequence brings home (its *preimages*), with `width` of them kept per
-/// length, the largest first: see the module documentation of `gather`'s planner.
+/// length, the largest first (more of `cells` held first on ties).
 /// `None` when none is found within `cap` moves, by `deadline`, or with `width` 0.
 ///
 /// # Performance
