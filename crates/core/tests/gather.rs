@@ -362,13 +362,15 @@ fn an_interactive_run_caps_the_first_polish_and_the_pair_table() {
             p.polish_first,
             p.polish_lineages,
             p.pair_table_mb,
-            p.backward_width
+            p.backward_width,
+            p.bridge_width
         ),
         (
             INTERACTIVE_POLISH,
             1,
             INTERACTIVE_PAIR_MB,
-            INTERACTIVE_BACKWARD_WIDTH
+            INTERACTIVE_BACKWARD_WIDTH,
+            0
         )
     );
     assert_eq!(p.run_lengths, GatherParams::default().run_lengths);
@@ -378,6 +380,7 @@ fn an_interactive_run_caps_the_first_polish_and_the_pair_table() {
         polish_lineages: 1,
         pair_table_mb: 1,
         backward_width: 8,
+        bridge_width: 0,
         ..GatherParams::default()
     });
     assert_eq!(small.clone().interactive(), small);
@@ -485,6 +488,7 @@ fn polishing_in_lineages_gathers_and_repeats_on_any_thread_count() {
         polish_first: 40,
         polish_step: 0,
         polish_lineages: 4,
+        bridge_width: 0,
         ..GatherParams::default()
     };
     let run = |threads: usize| {
@@ -504,6 +508,7 @@ fn polishing_in_lineages_gathers_and_repeats_on_any_thread_count() {
     let mut unpolished = Gather::<2>::new(GatherParams {
         polish_first: 0,
         polish_step: 0,
+        bridge_width: 0,
         ..GatherParams::default()
     })
     .unwrap();

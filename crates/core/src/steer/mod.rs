@@ -257,7 +257,8 @@ impl PolicySpec {
     /// on two cores instead of 20–60 s) and builds a pair table of at most
     /// [`INTERACTIVE_PAIR_MB`] MB (maps of up to about 4,000 free cells; the full
     /// table takes up to 20 s to build), and searches its first sequence backwards
-    /// with [`INTERACTIVE_BACKWARD_WIDTH`] preimages per length. The plans can be longer; what the viewer
+    /// with [`INTERACTIVE_BACKWARD_WIDTH`] preimages per length, bridging no windows
+    /// of it. The plans can be longer; what the viewer
     /// exports says which parameters it ran. Other policies are returned as they are.
     pub fn interactive(self) -> Self {
         match self {
@@ -266,6 +267,7 @@ impl PolicySpec {
                 p.polish_lineages = 1;
                 p.pair_table_mb = p.pair_table_mb.min(INTERACTIVE_PAIR_MB);
                 p.backward_width = p.backward_width.min(INTERACTIVE_BACKWARD_WIDTH);
+                p.bridge_width = 0;
                 Self::Gather(p)
             }
             other => other,

@@ -32,7 +32,7 @@ use crate::motion::cells::CellWorld;
 type Bits = Vec<u64>;
 
 /// How sets of cells are held, and how a preimage is taken.
-enum Space {
+pub(super) enum Space {
     /// Bit `c` is cell `c`; a preimage looks up every cell's move.
     Cells { cells: usize, moves: usize },
     /// Bit `i` is node `i` of the world's bounding box, padded by the longest step
@@ -49,7 +49,7 @@ enum Space {
 }
 
 impl Space {
-    fn of<const D: usize>(world: &CellWorld<D>) -> Self {
+    pub(super) fn of<const D: usize>(world: &CellWorld<D>) -> Self {
         Self::bitmap(world).unwrap_or(Space::Cells {
             cells: world.cells(),
             moves: world.moves(),
@@ -127,14 +127,14 @@ impl Space {
         })
     }
 
-    fn words(&self) -> usize {
+    pub(super) fn words(&self) -> usize {
         match self {
             Space::Cells { cells, .. } => cells.div_ceil(64),
             Space::Bitmap { world, .. } => world.len(),
         }
     }
 
-    fn of_cells(&self, cells: impl IntoIterator<Item = u32>) -> Bits {
+    pub(super) fn of_cells(&self, cells: impl IntoIterator<Item = u32>) -> Bits {
         let mut b = vec![0; self.words()];
         for c in cells {
             let i = match self {
@@ -146,8 +146,31 @@ impl Space {
         b
     }
 
+    /// Whether the set `b` holds every cell of `cells`.
+    pub(super) fn holds(&self, b: &[u64], cells: &[u32]) -> bool {
+        cells.iter().all(|&c| match self {
+            Space::Cells { .. } => get(b, c as usize),
+            Space::Bitmap { bit, .. } => get(b, bit[c as usize] as usize),
+        })
+    }
+
+    /// What one [`Space::preimage`] costs, in the units of cell moves: one per word
+    /// of a bitmap, one per cell otherwise.
+    pub(super) fn preimage_work(&self) -> u64 {
+        match self {
+            Space::Cells { cells, .. } => *cells as u64,
+            Space::Bitmap { world, .. } => world.len() as u64,
+        }
+    }
+
     /// The preimage of `p` under move `a`, into `out`.
-    fn preimage<const D: usize>(&self, world: &CellWorld<D>, p: &[u64], a: usize, out: &mut [u64]) {
+    pub(super) fn preimage<const D: usize>(
+        &self,
+        world: &CellWorld<D>,
+        p: &[u64],
+        a: usize,
+        out: &mut [u64],
+    ) {
         match self {
             Space::Cells { cells, moves } => {
                 debug_assert_eq!(*moves, world.moves());
@@ -277,9 +300,29 @@ pub fn backward_sequence<const D: usize>(
         return None;
     }
     let space = Space::of(world);
+    let target = space.of_cells((0..world.cells() as u32).filter(|&c| world.in_target(c)));
+    bridge(&space, world, cells, target, width, cap, false, deadline)
+}
+
+/// A sequence that takes every cell of `cells` into the set `into`, by the beam
+/// search of [`backward_sequence`] (`held_first`: more of `cells` held ranks before
+/// a larger preimage).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn bridge<const D: usize>(
+    space: &Space,
+    world: &CellWorld<D>,
+    cells: &[u32],
+    target: Bits,
+    width: usize,
+    cap: usize,
+    held_first: bool,
+    deadline: Option<Instant>,
+) -> Option<Vec<u8>> {
+    if width == 0 {
+        return None;
+    }
     let occupied = space.of_cells(cells.iter().copied());
     let all = ones(&occupied);
-    let target = space.of_cells((0..world.cells() as u32).filter(|&c| world.in_target(c)));
     if common(&target, &occupied) == all {
         return Some(Vec::new());
     }
@@ -288,7 +331,7 @@ pub fn backward_sequence<const D: usize>(
     seen.insert(hash(&target));
     let mut beam: Vec<Bits> = vec![target];
     let mut levels: Vec<Vec<Entry>> = Vec::new();
-    let (space, occupied) = (&space, &occupied);
+    let occupied = &occupied;
     for _ in 0..cap {
         if deadline.is_some_and(|d| Instant::now() >= d) {
             return None;
@@ -309,7 +352,11 @@ pub fn backward_sequence<const D: usize>(
                     .collect::<Vec<_>>()
             })
             .collect();
-        next.sort_unstable_by(|x, y| (y.0, y.1, x.3, x.4).cmp(&(x.0, x.1, y.3, y.4)));
+        if held_first {
+            next.sort_unstable_by(|x, y| (y.1, y.0, x.3, x.4).cmp(&(x.1, x.0, y.3, y.4)));
+        } else {
+            next.sort_unstable_by(|x, y| (y.0, y.1, x.3, x.4).cmp(&(x.0, x.1, y.3, y.4)));
+        }
         if let Some(done) = next.iter().find(|e| e.1 == all) {
             return Some(unwind(&levels, done.3, done.4));
         }

@@ -65,7 +65,7 @@ use crate::steer::{Held, Policy, StepContext, snap};
 use super::backward::backward_sequence;
 use super::cellmoves::CellMoves;
 use super::dsp::DspDecider;
-use super::polish::Polisher;
+use super::polish::{Polisher, bridge_windows};
 use super::{Decider, WorldCache, holds, occupied_of, roll_out, walk_home};
 
 /// Parameters of [`Gather`]; `Default` is the tuned policy (the same on every map).
@@ -128,6 +128,13 @@ pub struct GatherParams {
     /// `vessel-100` 332 / 311 / 306 / 300 moves with 64 / 256 / 1,024 / 4,096). Not
     /// under a time budget, where the first sequence must come at once.
     pub backward_width: usize,
+    /// Preimages kept per length by the backward search that bridges windows of the
+    /// sequence after the first polish (0: none): sweeps along the sequence replace
+    /// windows of 16 moves by shorter ones that still take the cells reached before
+    /// the window into the preimage of what follows it (on `maze-100-c2` 1,863 →
+    /// 1,596 moves, on `vessel-200` 762 → 695). Seconds on the larger maps; not under
+    /// a time budget.
+    pub bridge_width: usize,
 }
 
 impl Default for GatherParams {
@@ -145,6 +152,7 @@ impl Default for GatherParams {
             polish_lineages: 4,
             polish_slack: 0.05,
             backward_width: 256,
+            bridge_width: 256,
         }
     }
 }
@@ -385,9 +393,6 @@ pub struct Gather<const D: usize> {
     /// polish in this world is still to come.
     polisher: Polisher,
     first_polish: bool,
-    /// The forward first sequence (escort or DSP) when the kept one came from the
-    /// backward search: where half the lineages of the first polish start.
-    forward: Option<VecDeque<u8>>,
     /// In the world of a lattice maze's cells: the steps of motion still to make for
     /// the moves chosen (a move is `pitch / speed` steps), the last move made, and
     /// whether the swarm has been aligned with the cells once.
@@ -451,7 +456,6 @@ impl<const D: usize> Gather<D> {
             escort: None,
             polisher: Polisher::lineage(0),
             first_polish: true,
-            forward: None,
             cell_moves: CellMoves::default(),
             surprises: VecDeque::new(),
         })
@@ -617,15 +621,14 @@ impl<const D: usize> Gather<D> {
     /// A complete sequence from `occ`: in the grid world the backward search's when
     /// it is shorter than the escort rollout's, else the escort rollout's, or DSP's
     /// (which always ends) when the escort does not end within 32 times the lower
-    /// bound. With the backward search's, the forward one (escort or DSP) comes too,
-    /// for half the lineages of the first polish.
+    /// bound.
     fn initial(
         world: &CellWorld<D>,
         pairs: Option<&PairSteps>,
         occ: &Occupied,
         width: usize,
         deadline: Option<Instant>,
-    ) -> (VecDeque<u8>, Option<VecDeque<u8>>) {
+    ) -> VecDeque<u8> {
         // Under `continue` arrival escorts can cycle (bringing one cell home pushes
         // another out): give up on them well before DSP, which always ends.
         let cap = 32 * world.lower_bound(occ) as usize + 64;
@@ -641,16 +644,17 @@ impl<const D: usize> Gather<D> {
                 backward_sequence(world, &occ.cells, width, cap, None)
             })
             .flatten();
-        let forward = || {
-            escort.clone().unwrap_or_else(|| {
-                let cap = 64 * world.cells().max(64);
-                roll_out(&mut DspDecider::default(), world, occ, cap).unwrap_or_default()
-            })
-        };
-        match back {
-            Some(b) => (b.into(), Some(forward().into())),
-            None => (forward().into(), None),
+        if let Some(s) = back.or(escort) {
+            return s.into();
         }
+        roll_out(
+            &mut DspDecider::default(),
+            world,
+            occ,
+            64 * world.cells().max(64),
+        )
+        .unwrap_or_default()
+        .into()
     }
 
     /// Replace the kept sequence by a shorter one through a candidate prefix, if any;
@@ -706,15 +710,21 @@ impl<const D: usize> Gather<D> {
 }
 
 impl<const D: usize> Gather<D> {
-    /// Polish the kept sequence (the longer first polish once per world). In a
+    /// Polish the kept sequence (the longer first polish once per world, then its
+    /// windows bridged by the backward search when there is no time budget). In a
     /// closed loop with a time budget only the first polish is made (cut at its
     /// deadline): a later one re-simulates the whole plan before its first edit,
     /// milliseconds on the larger maps, and most answers would no longer come at once.
     fn polish(&mut self, world: &CellWorld<D>, occ: &Occupied, deadline: Option<Instant>) {
         let first = std::mem::take(&mut self.first_polish);
-        let forward = self.forward.take();
-        if first && deadline.is_none() && self.params.polish_lineages > 1 {
-            self.polish_lineages(world, occ, forward);
+        if first && deadline.is_none() {
+            if self.params.polish_lineages > 1 {
+                self.polish_lineages(world, occ);
+            } else {
+                self.polish_once(world, occ, self.params.polish_first, None);
+            }
+            let width = self.params.bridge_width;
+            bridge_windows(world, &occ.cells, &mut self.kept, width, None);
             return;
         }
         let millions = if first {
@@ -724,10 +734,20 @@ impl<const D: usize> Gather<D> {
         } else {
             self.params.polish_step
         };
-        let pairs = self.pairs.as_ref();
+        self.polish_once(world, occ, millions, deadline);
+    }
+
+    /// One local search on the kept sequence, `millions` of cell moves of work.
+    fn polish_once(
+        &mut self,
+        world: &CellWorld<D>,
+        occ: &Occupied,
+        millions: u64,
+        deadline: Option<Instant>,
+    ) {
         self.polisher.polish(
             world,
-            pairs,
+            self.pairs.as_ref(),
             &occ.cells,
             &mut self.kept,
             millions.saturating_mul(1_000_000),
@@ -742,12 +762,7 @@ impl<const D: usize> Gather<D> {
     /// local searches: each round gives every lineage still in the same work, then
     /// keeps the shorter half (the earlier lineage on ties), until one is left. The
     /// rounds together make `polish_first` cell moves.
-    fn polish_lineages(
-        &mut self,
-        world: &CellWorld<D>,
-        occ: &Occupied,
-        forward: Option<VecDeque<u8>>,
-    ) {
+    fn polish_lineages(&mut self, world: &CellWorld<D>, occ: &Occupied) {
         let k = self.params.polish_lineages;
         // Lineages polished over all rounds: k + ⌈k/2⌉ + … + 1.
         let mut runs = 0;
@@ -761,14 +776,8 @@ impl<const D: usize> Gather<D> {
         }
         let work = self.params.polish_first.saturating_mul(1_000_000) / runs as u64;
         let pairs = self.pairs.as_ref();
-        // Odd lineages start from the forward sequence when there is one: the backward
-        // search's is the shorter start, but on some maps not the better to polish.
-        let start = |i: usize| match &forward {
-            Some(f) if i % 2 == 1 => f.clone(),
-            _ => self.kept.clone(),
-        };
         let mut alive: Vec<(usize, Polisher, VecDeque<u8>)> = (0..k)
-            .map(|i| (i, Polisher::lineage(i), start(i)))
+            .map(|i| (i, Polisher::lineage(i), self.kept.clone()))
             .collect();
         loop {
             for (_, polisher, kept) in &mut alive {
@@ -980,7 +989,7 @@ impl<const D: usize> Policy<D> for Gather<D> {
                 self.first_polish = true;
             }
             if fresh || self.kept.is_empty() {
-                (self.kept, self.forward) = Self::initial(
+                self.kept = Self::initial(
                     world,
                     self.pairs.as_ref(),
                     &occ,

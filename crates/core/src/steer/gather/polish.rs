@@ -10,6 +10,18 @@
 //! from the state the sequence reaches at that place, cut where every robot is in the
 //! target, and robots the edit leaves outside are escorted home at its end.
 //!
+//! An edit that keeps the rest of the sequence is scored without simulating that
+//! rest where the memory allows: the preimage of every suffix (the cells it leads
+//! into the target, as in the backward search) is held, and the edit is complete
+//! when the cells its own moves reach lie in the preimage of the rest it keeps (such
+//! an edit is then not cut where every robot is first in the target; the sequence
+//! taken is, once it is taken). One that leaves cells outside is dropped.
+//!
+//! After a polish, [`bridge_windows`] searches what the random edits only sample:
+//! every window of 16 moves (one every 4) is replaced, where the backward search
+//! finds one, by a shorter sequence that takes the cells reached before it into the
+//! preimage of what follows it.
+//!
 //! The search accepts by a threshold: the shortest edit of a batch replaces the
 //! sequence being edited when it is at most a slack above the shortest length found
 //! so far, the slack shrinking linearly to nothing as the work is spent, and the
@@ -27,6 +39,7 @@ use rayon::prelude::*;
 
 use crate::motion::cells::{CellWorld, PairSteps};
 
+use super::backward::{Space, bridge};
 use super::pilot::{Stamps, advance, escort_rollout};
 
 /// Segment and run lengths the edits draw from.
@@ -45,6 +58,10 @@ const EDIT_WORK: u64 = 1024;
 /// States are remembered every this many moves along the sequence; an edit's state
 /// is reached from the nearest one before it.
 const CHECKPOINT: usize = 16;
+
+/// Largest memory for the preimages of every suffix of the sequence being edited,
+/// bytes; beyond it an edit's rest is simulated instead.
+const SUFFIX_BYTES: usize = 512 << 20;
 
 /// One edit of a sequence: from position `at`, drop `cut` moves and put `insert`
 /// in their place; with `keep_rest` false, everything after `at` is dropped (the
@@ -146,10 +163,14 @@ impl Polisher {
         }
         let mut seq: Vec<u8> = kept.iter().copied().collect();
         let mut stamps = Stamps::new(world.cells());
-        let mut marks = checkpoints(world, start, &seq, &mut stamps);
+        let mut marks = checkpoints(world, start, &mut seq, &mut stamps);
         let mut best_len = seq.len();
-        let mut best_seq: Option<Vec<u8>> = None;
+        let mut best_seq: Option<Vec<u8>> = (seq.len() < kept.len()).then(|| seq.clone());
+        let mut suffixes = Suffixes::new(world, seq.len());
         let mut spent = 0;
+        if let Some(s) = &mut suffixes {
+            spent += s.update(world, &seq);
+        }
         // No sequence is shorter than the farthest cell's way home.
         let bound = start.iter().map(|&c| world.to_target(c)).max().unwrap_or(0) as usize;
         while spent < work && seq.len() > bound.max(1) {
@@ -172,7 +193,17 @@ impl Polisher {
                             return (None, 0);
                         }
                         let before = stamps.work;
-                        let seq = score(world, pairs, &seq, &marks, e, limit, stamps, deadline);
+                        let seq = score(
+                            world,
+                            pairs,
+                            &seq,
+                            &marks,
+                            suffixes.as_ref(),
+                            e,
+                            limit,
+                            stamps,
+                            deadline,
+                        );
                         (seq, stamps.work - before + EDIT_WORK)
                     },
                 )
@@ -185,7 +216,10 @@ impl Polisher {
                 .filter(|s| s.len() <= limit);
             if let Some(s) = shortest {
                 seq = s;
-                marks = checkpoints(world, start, &seq, &mut stamps);
+                marks = checkpoints(world, start, &mut seq, &mut stamps);
+                if let Some(s) = &mut suffixes {
+                    spent += s.update(world, &seq);
+                }
                 if seq.len() < best_len {
                     best_len = seq.len();
                     best_seq = Some(seq.clone());
@@ -200,14 +234,64 @@ impl Polisher {
     }
 }
 
+/// The preimages of every suffix of the sequence being edited: with them an edit that
+/// keeps the rest of the sequence is scored by simulating only the moves up to the
+/// rest, then checking that the cells reached lie in the rest's preimage.
+struct Suffixes {
+    space: Space,
+    target: Vec<u64>,
+    /// The preimage of `seq[j..]` at words `j * w .. (j + 1) * w`, `w` the words of
+    /// a set.
+    bits: Vec<u64>,
+}
+
+impl Suffixes {
+    /// The space for the suffixes of a sequence of about `len` moves, unless they
+    /// would take more than [`SUFFIX_BYTES`].
+    fn new<const D: usize>(world: &CellWorld<D>, len: usize) -> Option<Self> {
+        let space = Space::of(world);
+        if (len + 1).saturating_mul(space.words() * 8) > SUFFIX_BYTES {
+            return None;
+        }
+        let target = space.of_cells((0..world.cells() as u32).filter(|&c| world.in_target(c)));
+        Some(Self {
+            space,
+            target,
+            bits: Vec::new(),
+        })
+    }
+
+    /// Take the preimages of the suffixes of `seq`; the work it took.
+    fn update<const D: usize>(&mut self, world: &CellWorld<D>, seq: &[u8]) -> u64 {
+        let w = self.space.words();
+        self.bits.resize((seq.len() + 1) * w, 0);
+        self.bits[seq.len() * w..].copy_from_slice(&self.target);
+        for j in (0..seq.len()).rev() {
+            let (lo, hi) = self.bits.split_at_mut((j + 1) * w);
+            self.space
+                .preimage(world, &hi[..w], seq[j] as usize, &mut lo[j * w..]);
+        }
+        seq.len() as u64 * self.space.preimage_work()
+    }
+
+    /// Whether `seq[j..]` takes every cell of `cells` into the target.
+    fn gathers(&self, j: usize, cells: &[u32]) -> bool {
+        let w = self.space.words();
+        self.space.holds(&self.bits[j * w..(j + 1) * w], cells)
+    }
+}
+
 /// The complete sequence that edit `e` of `seq` makes (from the start of `seq`),
-/// when it is at most `limit` moves long. `marks` are `seq`'s checkpoints.
+/// when it is at most `limit` moves long. `marks` are `seq`'s checkpoints; with
+/// `suffixes`, an edit that keeps the rest of `seq` is taken only when the rest
+/// still brings every cell home, and is not cut where they are first all in.
 #[allow(clippy::too_many_arguments)]
 fn score<const D: usize>(
     world: &CellWorld<D>,
     pairs: Option<&PairSteps>,
     seq: &[u8],
     marks: &[(usize, Vec<u32>)],
+    suffixes: Option<&Suffixes>,
     e: &Edit,
     limit: usize,
     stamps: &mut Stamps,
@@ -215,6 +299,20 @@ fn score<const D: usize>(
 ) -> Option<Vec<u8>> {
     let (at, cells) = &marks[e.at / CHECKPOINT];
     let lead = &seq[*at..e.at];
+    if let (Some(sfx), true) = (suffixes, e.keep_rest) {
+        let rest = e.at + e.cut;
+        if e.at + e.insert.len() + (seq.len() - rest) > limit {
+            return None;
+        }
+        let moves = lead.iter().chain(&e.insert).copied();
+        let (made, ends) = advance_all(world, cells, moves, stamps);
+        let made: Vec<u8> = match ends {
+            Ends::Home(k) => return Some([&seq[..*at], &made[..k]].concat()),
+            Ends::Outside(reached) if sfx.gathers(rest, &reached) => made,
+            Ends::Outside(_) => return None,
+        };
+        return Some([&seq[..*at], &made[..], &seq[rest..]].concat());
+    }
     let rest = if e.keep_rest {
         &seq[e.at + e.cut..]
     } else {
@@ -226,18 +324,164 @@ fn score<const D: usize>(
     Some([&seq[..*at], &tail[..]].concat())
 }
 
-/// The cells every [`CHECKPOINT`] moves along `seq` from `start`, with their positions.
+/// Moves in a window that [`bridge_windows`] tries to replace.
+const WINDOW: usize = 16;
+
+/// Moves between the starts of two windows tried.
+const WINDOW_STEP: usize = 4;
+
+/// Sweeps of [`bridge_windows`] at most.
+const SWEEPS: usize = 4;
+
+/// Shorten the complete sequence `kept` from the cells `start` by bridging windows:
+/// sweeps along it, each replacing windows of [`WINDOW`] moves by shorter bridges
+/// from the backward search with `width` preimages per length (see [`sweep`]),
+/// until a sweep finds none, [`SWEEPS`] are made, or `deadline` passes. Whether it
+/// got shorter.
+///
+/// # Performance
+/// A bridge is at most `WINDOW × width × moves` preimages, and a sweep tries one
+/// every [`WINDOW_STEP`] moves: about 1.5 s for 300 moves on the 100² benchmark
+/// vessel tree and 6 s for 760 moves on the 200² one with width 256 on two cores.
+pub(super) fn bridge_windows<const D: usize>(
+    world: &CellWorld<D>,
+    start: &[u32],
+    kept: &mut VecDeque<u8>,
+    width: usize,
+    deadline: Option<Instant>,
+) -> bool {
+    let Some(mut sfx) = Suffixes::new(world, kept.len()) else {
+        return false;
+    };
+    let mut seq: Vec<u8> = kept.iter().copied().collect();
+    let mut stamps = Stamps::new(world.cells());
+    let before = seq.len();
+    for _ in 0..SWEEPS {
+        if width == 0
+            || !sweep(
+                world,
+                &mut sfx,
+                start,
+                &mut seq,
+                width,
+                &mut stamps,
+                deadline,
+            )
+        {
+            break;
+        }
+    }
+    let shorter = seq.len() < before;
+    if shorter {
+        *kept = seq.into();
+    }
+    shorter
+}
+
+/// One sweep along `seq` from the cells `start`: each window of [`WINDOW`] moves,
+/// one every [`WINDOW_STEP`] moves, is replaced by a shorter sequence, found by the
+/// backward search, that takes the cells reached before the window into the
+/// preimage of what follows it, where there is one (a window replaced, the next
+/// begins where it ended). Only the moves after a window's end are kept from the
+/// old sequence, so every bridge holds, and the sequence stays complete. Whether it
+/// got shorter.
+fn sweep<const D: usize>(
+    world: &CellWorld<D>,
+    sfx: &mut Suffixes,
+    start: &[u32],
+    seq: &mut Vec<u8>,
+    width: usize,
+    stamps: &mut Stamps,
+    deadline: Option<Instant>,
+) -> bool {
+    let (win, step) = (WINDOW, WINDOW_STEP);
+    sfx.update(world, seq);
+    let space = &sfx.space;
+    let w = space.words();
+    let mut out = Vec::with_capacity(seq.len());
+    let mut cells = start.to_vec();
+    let mut next = Vec::new();
+    let mut pos = 0;
+    let mut go = |cells: &mut Vec<u32>, moves: &[u8], out: &mut Vec<u8>, stamps: &mut Stamps| {
+        for &m in moves {
+            advance(world, cells, m as usize, stamps, &mut next);
+            std::mem::swap(cells, &mut next);
+        }
+        out.extend_from_slice(moves);
+    };
+    while pos + win <= seq.len() {
+        if deadline.is_some_and(|d| Instant::now() >= d) {
+            break;
+        }
+        let j = pos + win;
+        let into = sfx.bits[j * w..(j + 1) * w].to_vec();
+        match bridge(space, world, &cells, into, width, win - 1, true, deadline) {
+            Some(b) => {
+                go(&mut cells, &b, &mut out, stamps);
+                pos = j;
+            }
+            None => {
+                go(&mut cells, &seq[pos..pos + step], &mut out, stamps);
+                pos += step;
+            }
+        }
+    }
+    out.extend_from_slice(&seq[pos..]);
+    let shorter = out.len() < seq.len();
+    *seq = out;
+    checkpoints(world, start, seq, stamps);
+    shorter
+}
+
+/// Where moves end: every cell home after the first `k`, or else the cells reached.
+enum Ends {
+    Home(usize),
+    Outside(Vec<u32>),
+}
+
+/// `moves` made from the cells `start`: the moves and where they end.
+fn advance_all<const D: usize>(
+    world: &CellWorld<D>,
+    start: &[u32],
+    moves: impl Iterator<Item = u8>,
+    stamps: &mut Stamps,
+) -> (Vec<u8>, Ends) {
+    let mut cells = start.to_vec();
+    let mut next = Vec::with_capacity(cells.len());
+    let mut made = Vec::new();
+    for m in moves {
+        if cells.iter().all(|&c| world.in_target(c)) {
+            let k = made.len();
+            return (made, Ends::Home(k));
+        }
+        made.push(m);
+        advance(world, &cells, m as usize, stamps, &mut next);
+        std::mem::swap(&mut cells, &mut next);
+    }
+    if cells.iter().all(|&c| world.in_target(c)) {
+        let k = made.len();
+        return (made, Ends::Home(k));
+    }
+    (made, Ends::Outside(cells))
+}
+
+/// The cells every [`CHECKPOINT`] moves along `seq` from `start`, with their
+/// positions; `seq` is cut where every cell is first in the target.
 fn checkpoints<const D: usize>(
     world: &CellWorld<D>,
     start: &[u32],
-    seq: &[u8],
+    seq: &mut Vec<u8>,
     stamps: &mut Stamps,
 ) -> Vec<(usize, Vec<u32>)> {
     let mut out = vec![(0, start.to_vec())];
     let mut cells = start.to_vec();
     let mut next = Vec::with_capacity(cells.len());
-    for (i, &m) in seq.iter().enumerate() {
-        advance(world, &cells, m as usize, stamps, &mut next);
+    for i in 0..seq.len() {
+        if cells.iter().all(|&c| world.in_target(c)) {
+            seq.truncate(i);
+            break;
+        }
+        advance(world, &cells, seq[i] as usize, stamps, &mut next);
         std::mem::swap(&mut cells, &mut next);
         if (i + 1) % CHECKPOINT == 0 {
             out.push((i + 1, cells.clone()));
@@ -415,5 +659,93 @@ mod tests {
         let (strict, loose) = (polished(0.0), polished(0.2));
         assert!(strict.len() <= escort.len() && loose.len() <= escort.len());
         assert_ne!(strict, loose);
+    }
+
+    #[test]
+    fn an_edit_scored_through_the_suffix_preimages_is_the_simulated_one_uncut() {
+        let (world, cells) = world();
+        let mut stamps = Stamps::new(world.cells());
+        let mut seq = escort_rollout(&world, None, &cells, usize::MAX, &mut stamps, None).unwrap();
+        let marks = checkpoints(&world, &cells, &mut seq, &mut stamps);
+        let mut sfx = Suffixes::new(&world, seq.len()).unwrap();
+        sfx.update(&world, &seq);
+        let mut p = Polisher::default();
+        let (mut kept, mut dropped) = (0, 0);
+        for _ in 0..2000 {
+            let e = p.edit(seq.len(), world.moves());
+            let limit = seq.len() * 2;
+            let fast = score(
+                &world,
+                None,
+                &seq,
+                &marks,
+                Some(&sfx),
+                &e,
+                limit,
+                &mut stamps,
+                None,
+            );
+            let slow = score(
+                &world,
+                None,
+                &seq,
+                &marks,
+                None,
+                &e,
+                limit,
+                &mut stamps,
+                None,
+            );
+            match fast {
+                // Complete, and what the simulation gives once cut where every robot
+                // is first in the target.
+                Some(f) => {
+                    let ends = ends_at(&world, &cells, &f.iter().copied().collect()).unwrap();
+                    assert_eq!(slow.as_deref(), Some(&f[..ends]));
+                    kept += 1;
+                }
+                // Only an edit whose kept rest no longer gathers every robot (the
+                // simulation then escorts them home at its end).
+                None if e.keep_rest => {
+                    let edited: VecDeque<u8> = seq[..e.at]
+                        .iter()
+                        .chain(&e.insert)
+                        .chain(&seq[e.at + e.cut..])
+                        .copied()
+                        .collect();
+                    assert_eq!(ends_at(&world, &cells, &edited), None);
+                    dropped += 1;
+                }
+                None => {}
+            }
+        }
+        assert!(
+            kept > 100 && dropped > 100,
+            "{kept} kept, {dropped} dropped"
+        );
+    }
+
+    #[test]
+    fn bridging_windows_shortens_a_polished_sequence_that_still_gathers() {
+        let (world, cells) = world();
+        let mut stamps = Stamps::new(world.cells());
+        let escort = escort_rollout(&world, None, &cells, usize::MAX, &mut stamps, None).unwrap();
+        let mut seq: VecDeque<u8> = escort.into();
+        Polisher::default().polish(&world, None, &cells, &mut seq, 100_000_000, 0.05, None);
+        let polished = seq.len();
+        assert!(bridge_windows(&world, &cells, &mut seq, 64, None));
+        assert!(seq.len() < polished, "{} of {polished}", seq.len());
+        assert_eq!(ends_at(&world, &cells, &seq), Some(seq.len()));
+        // Width 0 and a passed deadline leave it as it is.
+        let before = seq.clone();
+        assert!(!bridge_windows(&world, &cells, &mut seq, 0, None));
+        assert!(!bridge_windows(
+            &world,
+            &cells,
+            &mut seq,
+            64,
+            Some(Instant::now())
+        ));
+        assert_eq!(seq, before);
     }
 }
