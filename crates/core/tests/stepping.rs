@@ -6,7 +6,7 @@ use swarmsteer_core::motion::{Motion, RobotModel};
 use swarmsteer_core::sim::{
     Driver, RobotState, SimParams, Swarm, advance, decide, simulate, spawn_in_regions,
 };
-use swarmsteer_core::steer::PolicySpec;
+use swarmsteer_core::steer::{GatherParams, PolicySpec};
 use swarmsteer_core::{Field, FieldParams, FieldSolver, Target};
 
 fn branch_field() -> Field<2> {
@@ -75,7 +75,15 @@ fn stepping_by_hand_is_simulate() {
             seed: 7,
             ..SimParams::default()
         };
-        let spec = PolicySpec::from_name(name).unwrap();
+        // Bridging the windows of gather's first plan takes minutes on this map's
+        // large bitmaps in an unoptimised build, and is not what is tested here.
+        let spec = match PolicySpec::from_name(name).unwrap() {
+            PolicySpec::Gather(p) => PolicySpec::Gather(GatherParams {
+                bridge_width: 0,
+                ..p
+            }),
+            other => other,
+        };
         let (plan, swarm) = by_hand(&field, &robots, &spec, &params, params.max_steps);
         let mut sim_swarm = Swarm::new(&field, robots.clone()).unwrap();
         let mut policy = spec.build::<2>().unwrap();

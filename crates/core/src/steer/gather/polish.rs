@@ -356,8 +356,11 @@ pub(super) fn bridge_windows<const D: usize>(
     let mut seq: Vec<u8> = kept.iter().copied().collect();
     let mut stamps = Stamps::new(world.cells());
     let before = seq.len();
+    // No sequence is shorter than the farthest cell's way home.
+    let bound = start.iter().map(|&c| world.to_target(c)).max().unwrap_or(0) as usize;
     for _ in 0..SWEEPS {
         if width == 0
+            || seq.len() <= bound
             || !sweep(
                 world,
                 &mut sfx,
