@@ -243,13 +243,17 @@ fn shifted(p: &[u64], s: isize, out: &mut [u64]) {
     }
 }
 
-/// A preimage's size, the occupied cells it holds and its hash, in one pass.
+/// A preimage's size, the occupied cells it holds and its hash, in one pass (the
+/// hash mixes each word with its index on its own, so that words are taken in
+/// parallel rather than one after another).
 fn score(b: &[u64], occupied: &[u64]) -> (u32, u32, u64) {
-    let (mut size, mut held, mut h) = (0, 0, 0x243F_6A88_85A3_08D3u64);
-    for (&w, &o) in b.iter().zip(occupied) {
+    let (mut size, mut held, mut h) = (0, 0, 0u64);
+    for (i, (&w, &o)) in b.iter().zip(occupied).enumerate() {
         size += w.count_ones();
         held += (w & o).count_ones();
-        h = (h ^ w).wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(29);
+        let mixed = (w ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+            .wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        h = h.wrapping_add(mixed ^ (mixed >> 31));
     }
     (size, held, h)
 }
@@ -301,12 +305,15 @@ pub fn backward_sequence<const D: usize>(
     }
     let space = Space::of(world);
     let target = space.of_cells((0..world.cells() as u32).filter(|&c| world.in_target(c)));
-    bridge(&space, world, cells, target, width, cap, false, deadline)
+    bridge(
+        &space, world, cells, target, width, cap, false, deadline, &mut 0,
+    )
 }
 
-/// A sequence that takes every cell of `cells` into the set `into`, by the beam
+/// A sequence that takes every cell of `cells` into the set `target`, by the beam
 /// search of [`backward_sequence`] (`held_first`: more of `cells` held ranks before
-/// a larger preimage).
+/// a larger preimage); the work it took is added to `spent`, in the units of
+/// [`Space::preimage_work`].
 #[allow(clippy::too_many_arguments)]
 pub(super) fn bridge<const D: usize>(
     space: &Space,
@@ -317,6 +324,7 @@ pub(super) fn bridge<const D: usize>(
     cap: usize,
     held_first: bool,
     deadline: Option<Instant>,
+    spent: &mut u64,
 ) -> Option<Vec<u8>> {
     if width == 0 {
         return None;
@@ -336,6 +344,7 @@ pub(super) fn bridge<const D: usize>(
         if deadline.is_some_and(|d| Instant::now() >= d) {
             return None;
         }
+        *spent += (beam.len() * world.moves()) as u64 * space.preimage_work();
         // Every entry with every move in front, scored; the preimages are made again
         // for the few kept (cheaper than holding them all).
         let mut next: Vec<Scored> = beam
@@ -369,6 +378,7 @@ pub(super) fn bridge<const D: usize>(
         if kept.is_empty() {
             return None;
         }
+        *spent += kept.len() as u64 * space.preimage_work();
         beam = kept
             .par_iter()
             .map(|e| {

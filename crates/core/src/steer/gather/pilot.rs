@@ -132,9 +132,20 @@ pub struct GatherParams {
     /// sequence after the first polish (0: none): sweeps along the sequence replace
     /// windows of 16 moves by shorter ones that still take the cells reached before
     /// the window into the preimage of what follows it (on `maze-100-c2` 1,863 →
-    /// 1,596 moves, on `vessel-200` 762 → 695). Seconds on the larger maps; not under
-    /// a time budget.
+    /// 1,596 moves, on `vessel-200` 762 → 695). Seconds on the 100² and 200² maps,
+    /// up to [`bridge_work`](Self::bridge_work) on the larger; not under a time
+    /// budget. At the same work, 64 found as much as 256 on `vessel-400` and
+    /// `maze-300-c6`.
     pub bridge_width: usize,
+    /// Work of the bridging sweeps, in millions of words of the preimages' bitmaps
+    /// (a word costs about what a cell move of the polisher does): the sweeps stop
+    /// where it is spent. A sweep searches bitmaps of the whole map once per window,
+    /// so its work grows with the map's area times the plan's length: 1,000 million
+    /// for all the sweeps on `vessel-100`, 11,000 on `vessel-200`, about 33,000 for
+    /// one sweep on `vessel-400`. The default, 64,000, bounds the 300² and 400² maps
+    /// at about 100 s on two cores (`vessel-400` 1,404 steps, 1,462 with 16,000 in
+    /// 36 s, 1,377 unbounded in several minutes).
+    pub bridge_work: u64,
 }
 
 impl Default for GatherParams {
@@ -153,6 +164,7 @@ impl Default for GatherParams {
             polish_slack: 0.05,
             backward_width: 256,
             bridge_width: 256,
+            bridge_work: 64000,
         }
     }
 }
@@ -724,7 +736,8 @@ impl<const D: usize> Gather<D> {
                 self.polish_once(world, occ, self.params.polish_first, None);
             }
             let width = self.params.bridge_width;
-            bridge_windows(world, &occ.cells, &mut self.kept, width, None);
+            let work = self.params.bridge_work.saturating_mul(1_000_000);
+            bridge_windows(world, &occ.cells, &mut self.kept, width, work, None);
             return;
         }
         let millions = if first {

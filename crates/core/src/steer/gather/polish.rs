@@ -336,18 +336,21 @@ const SWEEPS: usize = 4;
 /// Shorten the complete sequence `kept` from the cells `start` by bridging windows:
 /// sweeps along it, each replacing windows of [`WINDOW`] moves by shorter bridges
 /// from the backward search with `width` preimages per length (see [`sweep`]),
-/// until a sweep finds none, [`SWEEPS`] are made, or `deadline` passes. Whether it
-/// got shorter.
+/// until a sweep finds none, [`SWEEPS`] are made, the searches have taken `work`
+/// (in the units of [`Space::preimage_work`], about a cell move each), or `deadline`
+/// passes. Whether it got shorter.
 ///
 /// # Performance
-/// A bridge is at most `WINDOW × width × moves` preimages, and a sweep tries one
-/// every [`WINDOW_STEP`] moves: about 1.5 s for 300 moves on the 100² benchmark
-/// vessel tree and 6 s for 760 moves on the 200² one with width 256 on two cores.
+/// A bridge is at most `WINDOW × width × moves` preimages of a bitmap of the map,
+/// and a sweep tries one every [`WINDOW_STEP`] moves: a sweep of the 740 moves on
+/// the 200² benchmark vessel tree is about 4,000 million words with width 256,
+/// 2 to 3 s on two cores.
 pub(super) fn bridge_windows<const D: usize>(
     world: &CellWorld<D>,
     start: &[u32],
     kept: &mut VecDeque<u8>,
     width: usize,
+    work: u64,
     deadline: Option<Instant>,
 ) -> bool {
     let Some(mut sfx) = Suffixes::new(world, kept.len()) else {
@@ -358,17 +361,23 @@ pub(super) fn bridge_windows<const D: usize>(
     let before = seq.len();
     // No sequence is shorter than the farthest cell's way home.
     let bound = start.iter().map(|&c| world.to_target(c)).max().unwrap_or(0) as usize;
+    let mut spent = 0;
     for _ in 0..SWEEPS {
         if width == 0
             || seq.len() <= bound
+            || spent >= work
             || !sweep(
                 world,
                 &mut sfx,
                 start,
                 &mut seq,
-                width,
+                Budget {
+                    width,
+                    work,
+                    spent: &mut spent,
+                    deadline,
+                },
                 &mut stamps,
-                deadline,
             )
         {
             break;
@@ -386,19 +395,24 @@ pub(super) fn bridge_windows<const D: usize>(
 /// backward search, that takes the cells reached before the window into the
 /// preimage of what follows it, where there is one (a window replaced, the next
 /// begins where it ended). Only the moves after a window's end are kept from the
-/// old sequence, so every bridge holds, and the sequence stays complete. Whether it
-/// got shorter.
+/// old sequence, so every bridge holds, and the sequence stays complete. It stops
+/// where the budget is spent. Whether it got shorter.
 fn sweep<const D: usize>(
     world: &CellWorld<D>,
     sfx: &mut Suffixes,
     start: &[u32],
     seq: &mut Vec<u8>,
-    width: usize,
+    budget: Budget,
     stamps: &mut Stamps,
-    deadline: Option<Instant>,
 ) -> bool {
+    let Budget {
+        width,
+        work,
+        spent,
+        deadline,
+    } = budget;
     let (win, step) = (WINDOW, WINDOW_STEP);
-    sfx.update(world, seq);
+    *spent += sfx.update(world, seq);
     let space = &sfx.space;
     let w = space.words();
     let mut out = Vec::with_capacity(seq.len());
@@ -413,12 +427,22 @@ fn sweep<const D: usize>(
         out.extend_from_slice(moves);
     };
     while pos + win <= seq.len() {
-        if deadline.is_some_and(|d| Instant::now() >= d) {
+        if *spent >= work || deadline.is_some_and(|d| Instant::now() >= d) {
             break;
         }
         let j = pos + win;
         let into = sfx.bits[j * w..(j + 1) * w].to_vec();
-        match bridge(space, world, &cells, into, width, win - 1, true, deadline) {
+        match bridge(
+            space,
+            world,
+            &cells,
+            into,
+            width,
+            win - 1,
+            true,
+            deadline,
+            spent,
+        ) {
             Some(b) => {
                 go(&mut cells, &b, &mut out, stamps);
                 pos = j;
@@ -434,6 +458,15 @@ fn sweep<const D: usize>(
     *seq = out;
     checkpoints(world, start, seq, stamps);
     shorter
+}
+
+/// What the searches of a [`sweep`] may take: preimages per length, the work of
+/// them all (with what is spent so far), and the time.
+struct Budget<'a> {
+    width: usize,
+    work: u64,
+    spent: &'a mut u64,
+    deadline: Option<Instant>,
 }
 
 /// Where moves end: every cell home after the first `k`, or else the cells reached.
@@ -736,17 +769,22 @@ mod tests {
         let mut seq: VecDeque<u8> = escort.into();
         Polisher::default().polish(&world, None, &cells, &mut seq, 100_000_000, 0.05, None);
         let polished = seq.len();
-        assert!(bridge_windows(&world, &cells, &mut seq, 64, None));
+        // A budget spent on the first suffix preimages bridges nothing.
+        let unbridged = seq.clone();
+        assert!(!bridge_windows(&world, &cells, &mut seq, 64, 1, None));
+        assert_eq!(seq, unbridged);
+        assert!(bridge_windows(&world, &cells, &mut seq, 64, u64::MAX, None));
         assert!(seq.len() < polished, "{} of {polished}", seq.len());
         assert_eq!(ends_at(&world, &cells, &seq), Some(seq.len()));
         // Width 0 and a passed deadline leave it as it is.
         let before = seq.clone();
-        assert!(!bridge_windows(&world, &cells, &mut seq, 0, None));
+        assert!(!bridge_windows(&world, &cells, &mut seq, 0, u64::MAX, None));
         assert!(!bridge_windows(
             &world,
             &cells,
             &mut seq,
             64,
+            u64::MAX,
             Some(Instant::now())
         ));
         assert_eq!(seq, before);
